@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from budget.characterise.allan import allan_curve, fit_curve
+from budget.characterise.allan import SELECTION_MARGIN, allan_curve, fit_curve
 from budget.cli import main
 from budget.spec.loader import load_spec, parse_imu_file
 
@@ -128,6 +128,156 @@ def test_the_fitted_curve_minimum_sets_the_markov_tau():
     assert fit.markov_sigma == pytest.approx(1.076 * fit.values["bias_instability"])
     assert fit.tau_basis == "fit" and K > 0 and N > 0
     assert fit_curve(fit.curve, tau=600.0).markov_tau == 600.0
+
+
+# --- a Gauss-Markov process is identified, not read as a floor ---------------------------------
+
+def _gm_avar(taus, sigma, tau):
+    """Allan variance of a first-order Gauss-Markov process, IEEE Std 952 eq. C.9."""
+    x = np.asarray(taus, dtype=float) / tau
+    return sigma**2 / x**2 * (2 * x - 3 + 4 * np.exp(-x) - np.exp(-2 * x))
+
+
+def test_the_gauss_markov_shape_matches_its_closed_form_in_exact_arithmetic():
+    from decimal import Decimal, getcontext
+
+    from budget.characterise.allan import markov_shape
+
+    getcontext().prec = 50
+    ratios = np.geomspace(1e-5, 1e3, 97)
+    exact = []
+    for x in ratios:
+        d = Decimal(float(x))
+        exact.append(float((2 * d - 3 + 4 * (-d).exp() - (-2 * d).exp()) / d**2))
+    assert np.allclose(markov_shape(ratios * 30.0, 30.0), exact, rtol=1e-9, atol=0)
+    # its limits: a random walk K² = 2 sigma² / tau below tau, white noise N² = 2 sigma² tau above
+    assert markov_shape(1e-3, 1.0) == pytest.approx(2e-3 / 3, rel=1e-3)
+    assert markov_shape(1e4, 1.0) == pytest.approx(2e-4, rel=1e-3)
+
+
+def _gm_record(seed, rate, hours, tau, sigma=1e-4, density=1e-4):
+    rng = np.random.default_rng(seed)
+    n = int(hours * 3600 * rate)
+    return white(rng, n, rate, density) + gauss_markov(rng, n, rate, sigma, tau)
+
+
+@pytest.mark.parametrize("rate, hours, tau", [(10.0, 2.0, 20.0), (1.0, 24.0, 300.0)])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_gauss_markov_record_gives_its_sigma_and_tau_back(rate, hours, tau, seed):
+    sigma, density = 1e-4, 1e-4
+    fit = fit_curve(allan_curve(_gm_record(seed, rate, hours, tau, sigma, density), rate))
+    assert fit.model == "gauss-markov" and fit.tau_basis == "Gauss-Markov fit"
+    assert fit.values["white"] == pytest.approx(density, rel=0.05)
+    sigma_error = abs(fit.markov_sigma - sigma) / (fit.uncertainties["bias_instability"]
+                                                   * fit.markov_sigma)
+    tau_error = abs(fit.markov_tau - tau) / (fit.markov_tau_uncertainty * fit.markov_tau)
+    assert sigma_error < 3.0 and tau_error < 3.0, (sigma_error, tau_error)
+    assert fit.uncertainties["bias_instability"] < 0.2 and fit.markov_tau_uncertainty < 0.33
+    # B is the floor-equivalent of the fitted sigma, so that sigma = 1.076 B still reads true
+    assert fit.values["bias_instability"] == pytest.approx(fit.markov_sigma / 1.076)
+
+
+def test_the_reported_gauss_markov_uncertainties_are_the_spread_of_the_errors():
+    # 40 records of 1 h (180 correlation times): the normalised errors have an RMS of one
+    sigma, tau, rate = 1e-4, 20.0, 10.0
+    pulls = {"sigma": [], "tau": []}
+    for seed in range(40):
+        fit = fit_curve(allan_curve(_gm_record(700 + seed, rate, 1.0, tau, sigma), rate))
+        assert fit.model == "gauss-markov", seed
+        assert fit.values["white"] == pytest.approx(1e-4, rel=0.05)
+        pulls["sigma"].append((fit.markov_sigma - sigma)
+                              / (fit.uncertainties["bias_instability"] * fit.markov_sigma))
+        pulls["tau"].append((fit.markov_tau - tau) / (fit.markov_tau_uncertainty * fit.markov_tau))
+    for name, values in pulls.items():
+        values = np.array(values)
+        assert 0.5 < np.sqrt(np.mean(values**2)) < 2.0, (name, values)
+        assert abs(values.mean()) < 3.0 / math.sqrt(len(values)), (name, values)    # unbiased
+
+
+@pytest.mark.parametrize("case", ["white+flicker+walk 4 h", "white+flicker 24 h at 1 Hz",
+                                  "white+walk", "white+flicker 6 h"])
+def test_records_without_a_gauss_markov_process_keep_the_three_term_model(case):
+    for seed in range(4):
+        rng = np.random.default_rng(900 + seed)
+        if case == "white+flicker+walk 4 h":
+            rate, n = 10.0, 144_000
+            record = (white(rng, n, rate, 1e-4) + flicker(rng, n, rate, 2e-5)
+                      + walk(rng, n, rate, 1.5e-6))
+        elif case == "white+flicker 24 h at 1 Hz":
+            rate, n = 1.0, 86_400
+            record = white(rng, n, rate, 1e-4) + flicker(rng, n, rate, 2e-5)
+        elif case == "white+walk":
+            rate, n = 10.0, 72_000
+            record = white(rng, n, rate, 1e-4) + walk(rng, n, rate, 1e-6)
+        else:
+            rate, n = 10.0, 216_000
+            record = white(rng, n, rate, 1e-4) + flicker(rng, n, rate, 2e-5)
+        fit = fit_curve(allan_curve(record, rate))
+        assert fit.model == "flicker", (case, seed, fit.evidence)
+        assert fit.tau_basis != "Gauss-Markov fit" and fit.markov_tau_uncertainty is None
+
+
+def test_a_given_tau_fits_the_gauss_markov_sigma_at_that_tau():
+    sigma, tau, rate = 1e-4, 20.0, 10.0
+    curve = allan_curve(_gm_record(4, rate, 2.0, tau, sigma), rate)
+    fit = fit_curve(curve, tau=tau)
+    assert fit.model == "gauss-markov" and fit.tau_basis == "given" and fit.markov_tau == tau
+    assert fit.markov_tau_uncertainty is None
+    assert abs(fit.markov_sigma - sigma) < 3 * fit.uncertainties["bias_instability"] * sigma
+    # the fitted curve is the closed form of the fitted terms
+    expected = np.sqrt(fit.values["white"] ** 2 / curve.taus + _gm_avar(curve.taus, fit.markov_sigma, tau))
+    assert np.allclose(fit.model_adev(curve.taus), expected, rtol=1e-9)
+
+
+def test_the_written_files_say_which_model_was_read(tmp_path, capsys):
+    rate, n = 10.0, 72_000
+    rng = np.random.default_rng(12)
+    columns = [white(rng, n, rate, 1e-4) + gauss_markov(rng, n, rate, 1e-4, 20.0) for _ in range(2)]
+    columns.append(white(rng, n, rate, 1e-4) + flicker(rng, n, rate, 2e-5))
+    np.save(tmp_path / "gm.npy", np.degrees(np.column_stack(columns)))
+    out, fit_path = tmp_path / "imu.toml", tmp_path / "fit.json"
+    code, stdout, stderr = _run(capsys, "allan", str(tmp_path / "gm.npy"), "--rate", "10 Hz",
+                                "--sensor", "gyro", "--unit", "deg/s", "-o", str(out),
+                                "--json", str(fit_path), "--plot", str(tmp_path / "a.svg"))
+    assert code == 0, stderr
+    document = json.loads(fit_path.read_text())
+    assert [document["axes"][a]["model"] for a in "xyz"] == ["gauss-markov"] * 2 + ["flicker"]
+    text = out.read_text()
+    assert "x gauss-markov, y gauss-markov, z flicker" in text
+    assert "model gauss-markov on x, y" in text and "model flicker on z" in text
+    assert "Gauss-Markov fit" in stdout
+    fitted = parse_imu_file(out)
+    for i, axis in enumerate("xyz"):
+        entry = document["axes"][axis]
+        assert fitted.gyro.markov.sigma[i] == pytest.approx(entry["markov"]["sigma"], rel=1e-3)
+        assert fitted.gyro.markov.tau[i] == pytest.approx(entry["markov"]["tau"], rel=1e-3)
+    for axis in "xy":
+        entry = document["axes"][axis]
+        assert entry["markov"]["tau"] == pytest.approx(20.0, rel=3 * entry["markov_tau_uncertainty"])
+        assert entry["markov_tau_basis"] == "Gauss-Markov fit" and entry["aic_difference"] > SELECTION_MARGIN
+    assert (tmp_path / "a.svg").read_bytes().startswith(b"<?xml")
+
+
+def test_the_figure_draws_the_fitted_gauss_markov_curve():
+    from budget.report import figures
+
+    class Panel:
+        def __init__(self):
+            self.lines = {}
+
+        def plot(self, x, y, *args, label=None, **kwargs):
+            self.lines[label] = (np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+
+    entry = {"white": 1e-4, "random_walk": 1e-7, "markov": {"sigma": 2e-4, "tau": 30.0}}
+    panel = Panel()
+    figures._draw_markov(panel, entry, [0.1, 1000.0], 1.0)
+    taus, fit = panel.lines["fit"]
+    expected = np.sqrt(1e-8 / taus + _gm_avar(taus, 2e-4, 30.0) + 1e-14 * taus / 3)
+    assert taus[0] == pytest.approx(0.1) and taus[-1] == pytest.approx(1000.0)
+    assert np.allclose(fit, expected, rtol=1e-9)
+    peak_tau, peak = panel.lines[None]
+    assert peak_tau[0] == pytest.approx(1.893 * 30.0, rel=2e-3)
+    assert peak[0] == pytest.approx(0.6174 * 2e-4, rel=1e-3)
 
 
 # --- a preset's own figures come back -----------------------------------------------------------

@@ -13,7 +13,15 @@ import math
 from collections.abc import Sequence
 
 from budget import __version__
-from budget.characterise.allan import FLOOR, MARKOV_PEAK, MARKOV_SIGMA, TERMS, Fit
+from budget.characterise.allan import (
+    FLOOR,
+    MARKOV_MODEL,
+    MARKOV_PEAK,
+    MARKOV_SIGMA,
+    SELECTION_MARGIN,
+    TERMS,
+    Fit,
+)
 from budget.characterise.record import Record
 from budget.spec.types import AXES
 from budget.spec.units import from_si
@@ -48,7 +56,10 @@ def fit_json(record: Record, sensor: str, fits: Sequence[Fit]) -> dict:
         entry["markov"] = None if fit.markov_sigma is None else \
             {"sigma": fit.markov_sigma, "tau": fit.markov_tau}
         entry["markov_uncertainty"] = entry["bias_instability_uncertainty"]
+        entry["markov_tau_uncertainty"] = _finite(fit.markov_tau_uncertainty)
         entry["markov_tau_basis"] = fit.tau_basis or None
+        entry["model"] = fit.model
+        entry["aic_difference"] = _finite(fit.evidence)
         entry["minimum_tau_s"] = fit.minimum_tau
         entry["curve"] = {"tau_s": fit.curve.taus.tolist(), "adev": fit.curve.adev.tolist(),
                           "relative_error": fit.curve.relative_error.tolist(),
@@ -60,7 +71,11 @@ def fit_json(record: Record, sensor: str, fits: Sequence[Fit]) -> dict:
             "conventions": "Allan variance fitted to N^2/tau + (2 ln2/pi) B^2 + K^2 tau/3 "
                            "(IEEE Std 952 annex C), two-sided densities; markov sigma = "
                            f"{MARKOV_SIGMA} B, tau = cluster time at the fitted minimum / "
-                           f"{MARKOV_PEAK} unless given",
+                           f"{MARKOV_PEAK} unless given (model flicker); or, where its Akaike "
+                           f"criterion is lower by more than {SELECTION_MARGIN:g}, fitted to "
+                           "N^2/tau + sigma^2 (tau_c/tau)^2 [2 tau/tau_c - 3 + 4 exp(-tau/tau_c) "
+                           "- exp(-2 tau/tau_c)] + K^2 tau/3 with markov = (sigma, tau_c) and "
+                           f"B = sigma / {MARKOV_SIGMA} (model {MARKOV_MODEL})",
             "generator": f"ins-budget {__version__} (budget allan)"}
 
 
@@ -81,10 +96,48 @@ def _axes_value(values: Sequence[float], unit: str) -> str:
     return shown[0] if len(set(shown)) == 1 else f"[{', '.join(shown)}]"
 
 
-def _figures(fits: Sequence[Fit], term: str, unit: str) -> str:
+def _figures(pairs, term: str, unit: str) -> str:
+    """"x 1.23 +-4 %, ..." of a term over (axis, fit) pairs."""
     return ", ".join(f"{axis} {from_si(fit.values[term], unit):.4g} "
-                     f"+-{100 * fit.uncertainties[term]:.2g} %"
-                     for axis, fit in zip(AXES, fits))
+                     f"+-{100 * fit.uncertainties[term]:.2g} %" for axis, fit in pairs)
+
+
+FIT_TEXT = "weighted least-squares fit of the overlapping Allan variance (IEEE Std 952 annex C " \
+           "terms, weights from the independent clusters)"
+
+TAU_BASES = {"given": "given with --tau",
+             "fit": f"the cluster time of the fitted curve's minimum / {MARKOV_PEAK}",
+             "longest cluster": f"the longest cluster time / {MARKOV_PEAK} (the curve has no "
+                                "minimum within the record: a lower bound)",
+             "shortest cluster": f"the shortest cluster time / {MARKOV_PEAK}"}
+
+
+def _markov_source(fits: Sequence[Fit], unit: str) -> str:
+    """What the markov term was read from, per model: the flicker mapping or a Gauss-Markov fit."""
+    flicker = [(a, f) for a, f in zip(AXES, fits) if f.model != MARKOV_MODEL]
+    markov = [(a, f) for a, f in zip(AXES, fits) if f.model == MARKOV_MODEL]
+    parts = []
+    if flicker:
+        bases = sorted({TAU_BASES[f.tau_basis] for _, f in flicker})
+        parts.append(f"model flicker on {', '.join(a for a, _ in flicker)}: {FIT_TEXT}; "
+                     f"bias instability B = {_figures(flicker, 'bias_instability', unit)}; "
+                     f"sigma = {MARKOV_SIGMA} B (Allan deviation peak 0.6174 sigma of a "
+                     f"Gauss-Markov process matched to the flicker floor {FLOOR:.3f} B); "
+                     f"tau assumed: {'; '.join(bases)}")
+    if markov:
+        figures = ", ".join(
+            f"{a} sigma {from_si(f.markov_sigma, unit):.4g} "
+            f"+-{100 * f.uncertainties['bias_instability']:.2g} %, tau {f.markov_tau:.4g} s"
+            + ("" if f.markov_tau_uncertainty is None
+               else f" +-{100 * f.markov_tau_uncertainty:.2g} %")
+            for a, f in markov)
+        given = " (tau given with --tau)" if any(f.tau_basis == "given" for _, f in markov) \
+            else ""
+        parts.append(f"model {MARKOV_MODEL} on {', '.join(a for a, _ in markov)}: a first-order "
+                     "Gauss-Markov process identified (white noise + Gauss-Markov + random walk "
+                     "fitted to the overlapping Allan variance, its Akaike criterion lower than "
+                     f"the flicker model's by more than {SELECTION_MARGIN:g}); {figures}{given}")
+    return "; ".join(parts)
 
 
 def imu_toml(record: Record, sensor: str, fits: Sequence[Fit], sha256: str,
@@ -96,9 +149,12 @@ def imu_toml(record: Record, sensor: str, fits: Sequence[Fit], sha256: str,
     """
     seen = f"record {record.name} (sha256 {sha256[:16]}, {record.samples} samples at " \
            f"{record.rate:g} Hz, {record.duration / 3600:.3g} h)"
-    fit_text = "weighted least-squares fit of the overlapping Allan variance (IEEE Std 952 " \
-               "annex C terms, weights from the independent clusters)"
-    terms, sources, missing = [], [], []
+    read = ", ".join(f"{a} {f.model}" for a, f in zip(AXES, fits))
+    terms, missing = [], []
+    sources = [("model", f"{seen}: Allan variance model read per axis: {read} (flicker: white "
+                         "noise + bias instability + random walk; gauss-markov: white noise + "
+                         "first-order Gauss-Markov + random walk, taken where its Akaike "
+                         f"criterion is lower by more than {SELECTION_MARGIN:g})")]
     for term in TERMS:
         key, unit = SPEC_KEYS[sensor][term]
         where = f"{sensor}.{key}"
@@ -110,20 +166,10 @@ def imu_toml(record: Record, sensor: str, fits: Sequence[Fit], sha256: str,
             sigma = _axes_value([f.markov_sigma for f in fits], unit)
             tau = _axes_value([f.markov_tau for f in fits], "s")
             terms.append(f"markov = {{ sigma = {sigma}, tau = {tau} }}")
-            basis = {"given": "given with --tau",
-                     "fit": f"the cluster time of the fitted curve's minimum / {MARKOV_PEAK}",
-                     "longest cluster": f"the longest cluster time / {MARKOV_PEAK} (the curve "
-                                        "has no minimum within the record: a lower bound)",
-                     "shortest cluster": f"the shortest cluster time / {MARKOV_PEAK}"}
-            bases = sorted({basis[f.tau_basis] for f in fits})
-            sources.append((where, f"{seen}: {fit_text}; bias instability B = "
-                                   f"{_figures(fits, term, unit)}; sigma = {MARKOV_SIGMA} B "
-                                   f"(Allan deviation peak 0.6174 sigma of a Gauss-Markov "
-                                   f"process matched to the flicker floor {FLOOR:.3f} B); "
-                                   f"tau assumed: {'; '.join(bases)}"))
+            sources.append((where, f"{seen}: {_markov_source(fits, unit)}"))
         else:
             terms.append(f"{key} = {_axes_value([f.values[term] for f in fits], unit)}")
-            sources.append((where, f"{seen}: {fit_text}; {_figures(fits, term, unit)}"))
+            sources.append((where, f"{seen}: {FIT_TEXT}; {_figures(zip(AXES, fits), term, unit)}"))
     if missing:
         sources.append(("not resolved", f"{seen}: the record is too short or too quiet to "
                                         f"resolve {'; '.join(missing)}: not written"))

@@ -29,8 +29,10 @@ def _summary(document: dict, sensor: str) -> str:
         "-" if e["markov"] is None else f"{from_si(e['markov']['sigma'], markov_unit):.4g}"
         for e in document["axes"].values())))
     rows.append(("markov tau", "s", *(
-        "-" if e["markov"] is None else f"{e['markov']['tau']:.4g} ({e['markov_tau_basis']})"
-        for e in document["axes"].values())))
+        "-" if e["markov"] is None else f"{e['markov']['tau']:.4g}"
+        + ("" if e["markov_tau_uncertainty"] is None else f" +-{100 * e['markov_tau_uncertainty']:.2g} %")
+        + f" ({e['markov_tau_basis']})" for e in document["axes"].values())))
+    rows.append(("model", "", *(e["model"] for e in document["axes"].values())))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows]
     return "\n".join(lines)

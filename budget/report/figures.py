@@ -17,6 +17,12 @@ matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
+from budget.characterise.allan import (  # noqa: E402
+    MARKOV_MODEL,
+    MARKOV_PEAK,
+    markov_shape,
+    model_avar,
+)
 from budget.spec.units import DEG  # noqa: E402
 
 EARTH_RADIUS = 6_371_000.0
@@ -403,6 +409,22 @@ _ALLAN_FLOOR = 0.6643
 """Allan deviation floor of flicker noise over its coefficient B, sqrt(2 ln 2 / pi)."""
 
 
+def _draw_markov(panel, entry: Mapping, taus: Sequence[float], divisor: float) -> None:
+    """The fitted curve of white noise + Gauss-Markov + random walk, the Gauss-Markov term alone
+    and its peak (0.6174 sigma at 1.89 tau), where sigma and tau were read."""
+    import numpy as np
+
+    sigma, tau = entry["markov"]["sigma"], entry["markov"]["tau"]
+    fine = np.geomspace(taus[0], taus[-1], 200)
+    model = model_avar(fine, entry.get("white"), None, entry.get("random_walk"), (sigma, tau))
+    panel.plot(fine, np.sqrt(model) / divisor, color="black", linewidth=1.0, label="fit")
+    panel.plot(fine, sigma * np.sqrt(markov_shape(fine, tau)) / divisor, "--", color=COLOURS[2],
+               linewidth=0.9, label="Gauss-Markov σ, τ")
+    peak = MARKOV_PEAK * tau
+    panel.plot([peak], [sigma * math.sqrt(float(markov_shape(peak, tau))) / divisor], "s",
+               color=COLOURS[2], markersize=4)
+
+
 def allan_deviation(fit: Mapping) -> bytes:
     """Allan deviation per axis (one panel each) from a ``budget allan`` fit JSON: the measured
     curve with its 1-sigma band, the fitted curve, each resolved term's slope line and the point
@@ -424,9 +446,13 @@ def allan_deviation(fit: Mapping) -> bytes:
                        label="measured")
             white, flicker, walk = (entry.get(k) or 0.0 for k in
                                     ("white", "bias_instability", "random_walk"))
-            model = [math.sqrt(white**2 / t + (_ALLAN_FLOOR * flicker) ** 2 + walk**2 * t / 3)
-                     / divisor for t in taus]
-            panel.plot(taus, model, color="black", linewidth=1.0, label="fit")
+            if entry.get("model") == MARKOV_MODEL and entry.get("markov"):
+                _draw_markov(panel, entry, taus, divisor)
+                flicker = 0.0               # B is the floor-equivalent of the fitted sigma
+            else:
+                model = [math.sqrt(white**2 / t + (_ALLAN_FLOOR * flicker) ** 2 + walk**2 * t / 3)
+                         / divisor for t in taus]
+                panel.plot(taus, model, color="black", linewidth=1.0, label="fit")
             if white:
                 panel.plot(taus, [white / math.sqrt(t) / divisor for t in taus], "--",
                            color=COLOURS[1], linewidth=0.9, label="white (−1/2)")
