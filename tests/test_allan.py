@@ -51,6 +51,12 @@ def gauss_markov(rng, n, rate, sigma, tau):
     return lfilter([1.0], [1.0, -phi], drive)
 
 
+def _gm_avar(taus, sigma, tau):
+    """Allan variance of a first-order Gauss-Markov process, IEEE Std 952 eq. C.9."""
+    x = np.asarray(taus, dtype=float) / tau
+    return sigma**2 / x**2 * (2 * x - 3 + 4 * np.exp(-x) - np.exp(-2 * x))
+
+
 def _run(capsys, *argv):
     code = main(list(argv))
     captured = capsys.readouterr()
@@ -103,14 +109,11 @@ def test_a_gauss_markov_record_peaks_where_the_domain_notes_say():
     # octave points: the peak (1.893 tau = 38 s) falls between 25.6 s and 51.2 s
     assert 25.0 < curve.taus[peak] < 52.0
     # the analytic GM Allan variance at the octave points (IEEE 952 C.9)
-    T = curve.taus
-    x = T / tau
-    analytic = sigma**2 / x**2 * (2 * x - 3 + 4 * np.exp(-x) - np.exp(-2 * x))
-    near = (T > 1.0) & (T < 400.0)
-    assert np.allclose(curve.adev[near], np.sqrt(analytic[near]),
+    near = (curve.taus > 1.0) & (curve.taus < 400.0)
+    assert np.allclose(curve.adev[near], np.sqrt(_gm_avar(curve.taus[near], sigma, tau)),
                        rtol=4 * curve.relative_error[near].max() + 0.02)
     x = np.geomspace(0.5, 5.0, 100001)
-    fine = sigma**2 / x**2 * (2 * x - 3 + 4 * np.exp(-x) - np.exp(-2 * x))
+    fine = _gm_avar(x, sigma, 1.0)
     assert np.sqrt(fine.max()) == pytest.approx(0.6174 * sigma, rel=1e-3)
     assert x[np.argmax(fine)] == pytest.approx(1.893, rel=1e-3)
 
@@ -131,12 +134,6 @@ def test_the_fitted_curve_minimum_sets_the_markov_tau():
 
 
 # --- a Gauss-Markov process is identified, not read as a floor ---------------------------------
-
-def _gm_avar(taus, sigma, tau):
-    """Allan variance of a first-order Gauss-Markov process, IEEE Std 952 eq. C.9."""
-    x = np.asarray(taus, dtype=float) / tau
-    return sigma**2 / x**2 * (2 * x - 3 + 4 * np.exp(-x) - np.exp(-2 * x))
-
 
 def test_the_gauss_markov_shape_matches_its_closed_form_in_exact_arithmetic():
     from decimal import Decimal, getcontext
