@@ -311,13 +311,18 @@ def _tau_uncertainty(curve: Curve, solution: _Solution, active: list[int], tau: 
     return CORRELATION * spread[active.index(1)] / 2.0, CORRELATION * spread[-1]
 
 
+def _terms(solution: _Solution | None, active: list[int]) -> tuple[dict, dict]:
+    """term -> coefficient [SI] and term -> relative 1-sigma uncertainty, None where dropped."""
+    values = {t: (math.sqrt(solution.squares[i]) if i in active else None)
+              for i, t in enumerate(TERMS)}
+    uncertainties = {t: (_relative(solution.squares[i], solution.covariance[i, i])
+                         if i in active else None) for i, t in enumerate(TERMS)}
+    return values, uncertainties
+
+
 def _contract_fit(curve: Curve, tau: float | None) -> Fit:
     """White + flicker + random walk; the Gauss-Markov equivalent of B by the stated mapping."""
-    solution, active = _resolved_fit(curve, _design(curve.taus))
-    squares = np.zeros(3) if solution is None else solution.squares
-    values = {t: (math.sqrt(squares[i]) if i in active else None) for i, t in enumerate(TERMS)}
-    uncertainties = {t: (_relative(squares[i], solution.covariance[i, i]) if i in active else None)
-                     for i, t in enumerate(TERMS)}
+    values, uncertainties = _terms(*_resolved_fit(curve, _design(curve.taus)))
     first, last = float(curve.taus[0]), float(curve.taus[-1])
     white, walk = values["white"], values["random_walk"]
     if white and walk:
@@ -350,22 +355,21 @@ def _markov_fit(curve: Curve, tau: float | None) -> Fit | None:
     solution, active = _markov_at(curve, fitted)
     if solution is None:
         return None
-    squares = solution.squares
-    sigma_relative, tau_relative = _tau_uncertainty(curve, solution, active, fitted)
-    if tau is None and not tau_relative * RESOLVED < 1.0:
-        return None
-    values = {t: (math.sqrt(squares[i]) if i in active else None) for i, t in enumerate(TERMS)}
-    uncertainties = {t: (_relative(squares[i], solution.covariance[i, i]) if i in active else None)
-                     for i, t in enumerate(TERMS)}
+    values, uncertainties = _terms(solution, active)
+    tau_relative = None
+    if tau is None:             # sigma's uncertainty with tau's freedom (a given tau has none)
+        uncertainties["bias_instability"], tau_relative = _tau_uncertainty(curve, solution,
+                                                                           active, fitted)
+        if not tau_relative * RESOLVED < 1.0:
+            return None
     sigma = values["bias_instability"]
     values["bias_instability"] = sigma / MARKOV_SIGMA        # the floor-equivalent B
-    uncertainties["bias_instability"] = sigma_relative
     grid = np.geomspace(curve.taus[0], curve.taus[-1], 2001)
     minimum = float(grid[np.argmin(model_avar(grid, values["white"], None, values["random_walk"],
                                               (sigma, fitted)))])
     return Fit(curve, values, uncertainties, sigma, fitted,
                "given" if tau is not None else MARKOV_FIT, minimum, model=MARKOV_MODEL,
-               markov_tau_uncertainty=None if tau is not None else tau_relative)
+               markov_tau_uncertainty=tau_relative)
 
 
 def fit_curve(curve: Curve, tau: float | None = None) -> Fit:
