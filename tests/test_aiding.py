@@ -254,8 +254,11 @@ def test_outage_drift_grows_as_t2_and_t3():
 
 
 def test_no_fix_at_all_reproduces_the_unaided_analysis():
-    """An outage over the whole mission: the filter's propagation is the engine's own, the
-    sigmas and every source's budget row those of the same spec without [aiding]."""
+    """An outage over the whole mission: the sigmas and every source's budget row are those
+    of the same spec without [aiding]. Both run the engine's pieces and steps; where F varies
+    the filter cuts its pieces at its outputs while the unaided propagation interpolates
+    them, two routes each within the 1e-4 tolerance of solve_ivp (here the unaided one to
+    6e-8, the filter to 5e-5), so they agree to that tolerance, not to rounding."""
     aided_spec = make_spec(FLIGHT, imu=FULL_IMU, duration="5 min", output_step="1 s",
                            aiding={**FULL_AIDING, "outages": [{"start": "0 s",
                                                                "duration": "rest"}]})
@@ -265,8 +268,8 @@ def test_no_fix_at_all_reproduces_the_unaided_analysis():
     kept = np.isin(times, free["times_s"])
     for key in ("north_m", "east_m", "azimuth_rad", "tilt_x_rad", "velocity_north_mps"):
         np.testing.assert_allclose(np.array(results["sigma"][key])[kept], free["sigma"][key],
-                                   rtol=1e-9, atol=0)
+                                   rtol=1e-4, atol=0)
     rows = {s["name"]: s for s in results["budgets"][-1]["sources"]}
     for row in free["budgets"][-1]["sources"]:
-        assert rows[row["name"]]["north_var_m2"] == pytest.approx(row["north_var_m2"], rel=1e-9)
+        assert rows[row["name"]]["north_var_m2"] == pytest.approx(row["north_var_m2"], rel=2e-4)
     assert all(rows[name]["north_var_m2"] == 0.0 for name in rows if name.startswith("gnss."))

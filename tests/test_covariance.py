@@ -100,9 +100,9 @@ TOY_SOURCE_P0 = np.array([[25.0, 0, 0], [0, 0.01, 0], [0, 0, 1e-8], [0, 0, 0]])
 TOY_SOURCE_QC = np.array([[0, 0], [0, 0], [0, TOY_QC[1, 1]], [TOY_QC[0, 0], 0]])
 
 
-def propagate_toy(times, tolerance):
+def propagate_toy(times, tolerance, source_times=None):
     return propagate(schuler_toy, TOY_G, TOY_QC, TOY_P0, TOY_SOURCE_P0, TOY_SOURCE_QC, times,
-                     times, tolerance=tolerance)
+                     times if source_times is None else source_times, tolerance=tolerance)
 
 
 def test_time_varying_system_against_solve_ivp():
@@ -116,18 +116,21 @@ def test_time_varying_system_against_solve_ivp():
 
 
 def test_subdivision_converges_at_display_precision():
-    # tightening the error tolerance (so shortening the pieces where F varies) moves the
-    # sigmas less and less; from the default on, by less than a tenth of the rounding step of
-    # three significant digits (5e-4 relative)
+    # tightening the error tolerance (so shortening the pieces where F varies) brings the
+    # sigmas ever closer to solve_ivp; at the default, within the tolerance, far below the
+    # rounding step of three significant digits (5e-4 relative). The sources are kept every
+    # 15 min only, since every source time cuts the pieces where F varies.
     times = np.arange(0.0, 3601.0, 20.0)
-    sigmas = []
+    reference = propagate_ode(schuler_toy, TOY_G @ TOY_QC @ TOY_G.T, TOY_P0, times,
+                              rtol=1e-12, atol=1e-18)
+    expected = np.sqrt(np.diagonal(reference, axis1=1, axis2=2))[1:]
+    errors = []
     for factor in (512, 64, 8, 1, 1 / 8):
-        tolerance = DEFAULT_TOLERANCE * factor
-        result = propagate_toy(times, tolerance)
-        sigmas.append(np.sqrt(np.diagonal(result.P, axis1=1, axis2=2))[1:])
-    changes = [np.max(np.abs(b / a - 1)) for a, b in zip(sigmas[:-1], sigmas[1:])]
-    assert all(later < earlier for earlier, later in zip(changes[:-1], changes[1:]))
-    assert changes[0] > 5e-5 > changes[-1]
+        result = propagate_toy(times, DEFAULT_TOLERANCE * factor, times[::45])
+        sigma = np.sqrt(np.diagonal(result.P, axis1=1, axis2=2))[1:]
+        errors.append(np.max(np.abs(sigma / expected - 1)))
+    assert all(later < earlier for earlier, later in zip(errors[:-1], errors[1:]))
+    assert errors[0] > 5e-4 and errors[3] < DEFAULT_TOLERANCE
 
 
 def test_sources_add_up_to_the_total_at_every_time():

@@ -3,7 +3,9 @@
 Headings, turns (and long turns: spirals), climbs and descents, speed changes and speed
 steps (jumps of the error state), latitudes up to 85 deg, 10 min to 4 h. The reference is
 ``propagate_ode`` (DOP853, rtol 1e-10) of the same model; both are compared at every output
-time of a 60 s grid, so that outputs fall inside the pieces as well as at their ends. The
+time of a 20 s grid, so that outputs fall inside the pieces as well as at their ends (the
+sources, which cut the pieces, are kept every 10 min only: most outputs inside a piece where F
+varies are interpolated, ``budget.engine.hermite``). The
 model keeps one source of each kind (bias, random walk, Markov, baro) to keep the reference
 fast; the shapes, not the number of sources, are what the rule has to follow.
 """
@@ -38,8 +40,11 @@ mode = "baro"
 baro = { bias = "10 m" }
 """
 
-STEP = 60.0
+STEP = 20.0
 """Output grid of the comparison [s]."""
+
+SOURCE_STEP = 600.0
+"""Grid of the per-source covariances [s]."""
 
 
 @st.composite
@@ -85,7 +90,8 @@ def test_every_sigma_follows_solve_ivp(tmp_path, text):
     except SpecError:                     # a path into the polar band, or below -2 km
         assume(False)
     times = np.arange(0.0, spec.mission.duration + 0.5, STEP)
-    result = propagate_model(model, times, times)
+    result = propagate_model(model, times, np.union1d(times[::int(SOURCE_STEP / STEP)],
+                                                      times[-1:]))
     reference = propagate_ode(model.F_series, model.G @ model.Qc @ model.G.T, model.P0, times,
                               rtol=1e-10, atol=1e-30, breakpoints=trajectory.segment_times,
                               jumps=model.jumps)

@@ -96,6 +96,11 @@ class Piece:
     G: np.ndarray | None = None
     """The piece's own noise input matrix (n, m) where G varies along the route (the mean of
     its values at the Gauss points), else None (the model's constant G)."""
+    samples: np.ndarray | None = None
+    """F at the five samples of the piece (5, n, n) where it varies and the outputs inside are
+    interpolated (``budget.engine.hermite``), else None."""
+    g_samples: np.ndarray | None = None
+    """G at the same samples (5, n, m) where G varies too, else None."""
 
     def noise(self, noise: np.ndarray) -> np.ndarray:
         """The piece's effective noise matrix for G Qc G' (n, n) or a stack (k, n, n)."""
@@ -317,7 +322,8 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
                     max_piece: float = MAX_PIECE, short: float = 0.0,
                     grid: Sequence[float] = (), keep: Sequence[float] = (),
                     references: References | None = None, outputs: Sequence[float] = (),
-                    G_series: FSeries | None = None) -> tuple[Piece, ...]:
+                    G_series: FSeries | None = None, interpolated: bool = False
+                    ) -> tuple[Piece, ...]:
     """Cut [start, end] [s] into pieces whose error stays within ``tolerance``.
 
     The subdivision starts from ``stretches`` (segment boundaries, at most ``max_piece``
@@ -336,7 +342,9 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
     pieces with the same F are merged, except across the ``keep`` times [s] (where the state
     jumps). All candidate pieces of one level of halving are sampled in one call of
     ``F_series``. With ``G_series`` (times -> (N, n, m)) each piece carries its own G, the
-    mean of G at its Gauss points (the error estimates judge F alone).
+    mean of G at its Gauss points (the error estimates judge F alone). With ``interpolated``
+    the outputs inside a piece are not judged here: each piece where F varies keeps its
+    samples, and ``propagate`` interpolates the outputs inside it (``budget.engine.hermite``).
     """
     bounds = stretches(start, end, breakpoints, max_piece, grid)
     outputs = np.unique(np.asarray(outputs, dtype=float))
@@ -353,7 +361,9 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
             G_series(at.ravel()).reshape((len(level), len(_SAMPLES), len(values[0]), -1))
         end_error, inner_error = piece_errors(
             samples, lengths, judged[[k for _, _, k in level]])
-        if len(outputs):
+        if interpolated:
+            inside = np.zeros(len(level), dtype=bool)
+        elif len(outputs):
             inside = (np.searchsorted(outputs, spans[:, 1], side="left")
                       > np.searchsorted(outputs, spans[:, 0], side="right"))
         else:
@@ -364,7 +374,8 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
         following = []
         for (a, b, k), sample, g_sample, fine in zip(level, samples, g_samples, good):
             if fine:
-                accepted.append(_magnus_piece(float(a), float(b), sample, g_sample))
+                accepted.append(_magnus_piece(float(a), float(b), sample, g_sample,
+                                              interpolated))
             else:
                 middle = _snap(a, b, 0.5 * (a + b), grid)
                 following.extend([(a, middle, k), (middle, b, k)])
@@ -375,6 +386,7 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
         last = merged[-1]
         same_G = piece.G is None or np.array_equal(piece.G, last.G)
         if (np.array_equal(piece.F, last.F) and not piece.D.any() and not last.D.any()
+                and piece.samples is None and last.samples is None
                 and same_G and piece.start not in keep):
             merged[-1] = Piece(last.start, piece.end, piece.F, piece.D, piece.G)
         else:
@@ -410,18 +422,21 @@ def covariance_references(F_series: FSeries, noise: np.ndarray, P0: np.ndarray,
 
 
 def _magnus_piece(start: float, end: float, samples: np.ndarray,
-                  g_samples: np.ndarray | None = None) -> Piece:
+                  g_samples: np.ndarray | None = None, keep_samples: bool = False) -> Piece:
     """The constant-coefficient piece of [start, end] [s] from F at its five samples (F
     itself where they are all equal: no rounding from the fit), and G from its samples (n, m)
-    each where G varies."""
+    each where G varies; with ``keep_samples`` a piece whose F or G varies keeps them."""
     G = None if g_samples is None else 0.5 * np.sum(np.tensordot(_TO_GAUSS, g_samples, 1), axis=0)
+    varies_G = g_samples is not None and not np.all(g_samples == g_samples[0])
+    kept = (samples, g_samples if varies_G else None) if keep_samples else (None, None)
     if np.all(samples == samples[0]):
-        return Piece(start, end, samples[0], np.zeros_like(samples[0]), G)
+        return Piece(start, end, samples[0], np.zeros_like(samples[0]), G,
+                     *(kept if varies_G else (None, None)))
     first, second = np.tensordot(_TO_GAUSS, samples, 1)
     h = MAGNUS * (end - start)
     mean = 0.5 * (first + second)
     return Piece(start, end, mean - h * (first @ second - second @ first), h * (second - first),
-                 G)
+                 G, *kept)
 
 
 Jumps = Sequence[tuple[float, np.ndarray]]
@@ -515,11 +530,14 @@ class _StepCache:
     def total_step(self, k: int, dt: float):
         key = (k, round(dt, 9))
         if key not in self.total:
-            piece = self.pieces[k]
-            noise = self.noise if piece.G is None else piece.G @ self.Qc @ piece.G.T
-            phi, qd = van_loan(piece.F, piece.noise(noise), dt)
-            self.total[key] = (phi, np.ascontiguousarray(phi.T), qd)
+            self.total[key] = self.step_of(self.pieces[k], dt)
         return self.total[key]
+
+    def step_of(self, piece: Piece, dt: float):
+        """Phi, Phi' and Qd of a step of ``dt`` [s] on any piece (not cached)."""
+        noise = self.noise if piece.G is None else piece.G @ self.Qc @ piece.G.T
+        phi, qd = van_loan(piece.F, piece.noise(noise), dt)
+        return phi, np.ascontiguousarray(phi.T), qd
 
     def total_table(self, k: int, dt: float, count: int):
         """Phi_r, Qd_r of r = 1..count equal steps (count, n, n) each, by the recursion."""
@@ -565,9 +583,10 @@ def sandwich(phi: np.ndarray, stack: np.ndarray) -> np.ndarray:
 
 
 def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
-                 advance: Advance) -> None:
+                 advance: Advance, before: dict | None = None) -> None:
     """Fill P (T, n, n), P[0] set and symmetric, by P <- Phi P Phi' + Qd over the steps, jumps
-    applied; every stored P is symmetrised.
+    applied; every stored P is symmetrised. ``before`` (if given) receives, by time index, P
+    just before each jump at an output time.
 
     In a run of K >= BATCH equal steps from P(0), P is marched only at every M-th step,
     M = ceil(sqrt(K)), and the outputs between are filled for all anchors j at once:
@@ -602,6 +621,8 @@ def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
         last = first + count - 1
         if steps.jump[last] >= 0:
             J = jumps[steps.jump[last]][1]
+            if before is not None and steps.reached[last] >= 0:
+                before[int(steps.reached[last])] = 0.5 * (current + current.T)
             current = sandwich(J, current[None])[0]
             if steps.reached[last] >= 0:
                 P[steps.reached[last]] = current
@@ -610,15 +631,172 @@ def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
             advance(0.7 * first / len(steps.piece))
 
 
+def _whole_steps(cache: _StepCache, pieces: Sequence[Piece], inputs: np.ndarray) -> dict:
+    """The steps over each whole piece whose F varies, all at once (``piece_steps``), by
+    piece index; each also enters the cache as the total step of its length."""
+    from budget.engine.piece_steps import piece_steps
+
+    varying = [k for k, piece in enumerate(pieces) if piece.samples is not None]
+    if not varying:
+        return {}
+    columns = np.array([(cache.columns if pieces[k].G is None else pieces[k].G[:, inputs].T)
+                        for k in varying])                                      # (K, k, n)
+    D = np.array([pieces[k].D for k in varying])
+    lifted = columns + columns @ np.swapaxes(D, 1, 2)                           # (I + D) L_j
+    lengths = np.array([pieces[k].end - pieces[k].start for k in varying])
+    steps = piece_steps(np.array([pieces[k].F for k in varying]), lifted, lengths)
+    intensities = np.diag(cache.Qc)[inputs]
+    for k, h, step in zip(varying, lengths.tolist(), steps):
+        total = step.total_noise(intensities)
+        cache.total[(k, round(h, 9))] = (step.phi, np.ascontiguousarray(step.phi.T),
+                                         0.5 * (total + total.T))
+    return {(k, round(h, 9)): step for k, h, step in zip(varying, lengths.tolist(), steps)}
+
+
+def _march_sources(cache: _StepCache, steps: _Steps, source_P: np.ndarray,
+                   weights: np.ndarray, jumps: Jumps, whole: dict, advance: Advance) -> None:
+    """Fill source_P (K, S, n, n), source_P[0] set, output to output over the steps.
+
+    Between two outputs the steps are chained backwards from the later one: M, the
+    transition from a step's end to the output, carries each whole varying piece's noise
+    responses forward as vectors (``piece_steps``), and the other steps' unit noises as
+    M Qd_j M'; then the source stack takes one product with the interval's transition and
+    adds its noise, weights @ Qd_j."""
+    stack = source_P[0]
+    n = stack.shape[-1]
+    ends = np.flatnonzero(steps.reached >= 0)
+    begin = 0
+    for done, end in enumerate(ends.tolist()):
+        interval = range(begin, end + 1)
+        begin = end + 1
+        M = np.eye(n)
+        unit = np.zeros((weights.shape[1], n, n))
+        carried = []
+        for step in reversed(interval):
+            if steps.jump[step] >= 0:
+                M = M @ jumps[steps.jump[step]][1]
+            key = (int(steps.piece[step]), round(float(steps.length[step]), 9))
+            if key in whole:
+                carried.append(M @ whole[key].responses)                     # (c, n, k)
+                M = M @ whole[key].phi
+            else:
+                phi, noise = cache.unit_step(*key)
+                if len(interval) == 1 and not np.any(steps.jump[step] >= 0):
+                    M, unit = phi, noise
+                    continue
+                if len(noise):
+                    unit += sandwich(M, noise)
+                M = M @ phi
+        if carried:
+            responses = np.concatenate(carried)
+            unit += np.einsum("cnj,cmj->jnm", responses, responses)
+        noise = weights @ unit.reshape(len(unit), n * n)
+        stack = sandwich(M, stack) + noise.reshape(stack.shape)
+        source_P[steps.reached[end]] = stack
+        if done % 16 == 0:
+            advance(0.7 + 0.3 * end / len(steps.piece))
+
+
+def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndarray,
+                      P: np.ndarray, jumps: Jumps, advance: Advance, F_series: FSeries,
+                      G_series: FSeries | None, tolerance: float) -> np.ndarray:
+    """Fill P (T, n, n) at ``times`` [s], P[0] set: marched from piece end to piece end where F
+    varies (the outputs inside such a piece interpolated, ``budget.engine.hermite``), and
+    output to output where it is constant (exact there). Returns the mask (T,) of the
+    interpolated outputs: their variances are within the tolerance, but an interpolated P is
+    not positive semi-definite by construction (where P is nearly singular, an eigenvalue may
+    go below zero by about the tolerance times its scale)."""
+    from budget.engine import hermite
+
+    varying = [k for k, piece in enumerate(pieces) if piece.samples is not None]
+    starts = np.array([pieces[k].start for k in varying])
+    ends = np.array([pieces[k].end for k in varying])
+    first = np.searchsorted(times, starts, side="right")
+    last = np.searchsorted(times, ends, side="left")
+    inner = [(k, a, b) for k, a, b in zip(varying, first.tolist(), last.tolist()) if b > a]
+    skipped = np.zeros(len(times), dtype=bool)
+    for _, a, b in inner:
+        skipped[a:b] = True
+    bounds = [t for k, _, _ in inner for t in (pieces[k].start, pieces[k].end)]
+    march_times = np.union1d(times[~skipped], bounds)
+    marched = np.empty((len(march_times), *P.shape[1:]))
+    marched[0] = P[0]
+    before: dict = {}
+    _march_total(cache, _steps(pieces, march_times, [t for t, _ in jumps]), marched, jumps,
+                 advance, before)
+    kept = np.flatnonzero(~skipped)
+    P[kept] = marched[np.searchsorted(march_times, times[kept])]
+    noise = cache.noise
+    weights = hermite.end_weights(_SAMPLES)
+    for k, a, b in inner:
+        piece = pieces[k]
+        at_start = int(np.searchsorted(march_times, piece.start))
+        at_end = int(np.searchsorted(march_times, piece.end))
+        P_start = marched[at_start]
+        P_end = before.get(at_end, marched[at_end])
+        P[a:b] = _interpolate_piece(piece, P_start, P_end, times[a:b], weights, noise,
+                                    cache, F_series, G_series, tolerance)
+    return skipped
+
+
+def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
+                       at: np.ndarray, weights: np.ndarray, noise: np.ndarray,
+                       cache: _StepCache, F_series: FSeries, G_series: FSeries | None,
+                       tolerance: float, depth: int = 0) -> np.ndarray:
+    """P at the times ``at`` [s] inside a piece whose F (or G) varies, from P at its ends:
+    septic Hermite interpolation; where its error estimate exceeds ``tolerance`` the piece
+    is halved (its middle from a step of the first half) and each half interpolated."""
+    from budget.engine import hermite
+
+    h = piece.end - piece.start
+    A = h * np.tensordot(weights, piece.samples, 1)                     # (2, 3, n, n)
+    if piece.g_samples is None:
+        M = np.zeros_like(A)
+        M[:, 0] = h * noise
+    else:
+        N = piece.g_samples @ cache.Qc @ np.swapaxes(piece.g_samples, 1, 2)
+        M = h * np.tensordot(weights, N, 1)
+    ends = [hermite.derivatives(P_x, A[e], M[e]) for e, P_x in enumerate((P_start, P_end))]
+    values, error = hermite.interpolate(ends[0], ends[1], (at - piece.start) / h)
+    if error.max() <= tolerance or depth >= 12 or len(at) < 2:
+        return values
+    middle = 0.5 * (piece.start + piece.end)
+    halves = []
+    for a, b in ((piece.start, middle), (middle, piece.end)):
+        sample_at = a + _SAMPLES * (b - a)
+        g = None if G_series is None else G_series(sample_at)
+        halves.append(_magnus_piece(a, b, F_series(sample_at), g, keep_samples=True))
+    phi, phi_t, qd = cache.step_of(halves[0], middle - piece.start)
+    P_middle = phi @ P_start @ phi_t + qd
+    P_middle = 0.5 * (P_middle + P_middle.T)
+    out = np.empty((len(at), *P_start.shape))
+    split = int(np.searchsorted(at, middle))
+    exact = split < len(at) and at[split] == middle
+    if exact:
+        out[split] = P_middle
+    for (lo, hi), half, (P_a, P_b) in zip(((0, split), (split + exact, len(at))), halves,
+                                           ((P_start, P_middle), (P_middle, P_end))):
+        if hi > lo:
+            if half.samples is None:          # F constant on this half after all
+                half = Piece(half.start, half.end, half.F, half.D, half.G,
+                             np.broadcast_to(half.F, (5, *half.F.shape)), half.g_samples)
+            out[lo:hi] = _interpolate_piece(half, P_a, P_b, at[lo:hi], weights, noise, cache,
+                                            F_series, G_series, tolerance, depth + 1)
+    return out
+
+
 def mission_pieces(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
                    times: np.ndarray, source_times: np.ndarray,
                    breakpoints: Sequence[float] = (), jumps: Jumps = (),
                    tolerance: float = DEFAULT_TOLERANCE, max_piece: float = MAX_PIECE,
-                   G_series: FSeries | None = None) -> tuple[Piece, ...]:
-    """The pieces ``propagate`` (and the aided filter, so that both run the same steps) cuts
-    [times[0], times[-1]] [s] into: judged against a coarse propagation of P0 with the noise
-    G Qc G' where the route starts, at every output of ``times`` and ``source_times``; cut at
-    the ``breakpoints`` and the ``jumps`` (t [s], J) strictly inside."""
+                   G_series: FSeries | None = None, interpolated: bool = False
+                   ) -> tuple[Piece, ...]:
+    """The pieces ``propagate`` (and the aided filter) cuts [times[0], times[-1]] [s] into:
+    judged against a coarse propagation of P0 with the noise G Qc G' where the route starts;
+    cut at the ``breakpoints`` and the ``jumps`` (t [s], J) strictly inside. The aided filter
+    judges every output of ``times`` and ``source_times`` inside a piece too; ``propagate``
+    (``interpolated``) interpolates those of ``times`` instead and cuts at every one of
+    ``source_times``, so that each source is propagated from piece end to piece end."""
     times = np.asarray(times, dtype=float)
     source_times = np.asarray(source_times, dtype=float)
     jumps = tuple(sorted(((float(t), np.asarray(J, dtype=float)) for t, J in jumps
@@ -627,12 +805,45 @@ def mission_pieces(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndar
     start_G = G if G_series is None else G_series(times[:1])[0]
     noise = start_G @ Qc @ start_G.T
     step = float(np.min(np.diff(times)))
-    return constant_pieces(F_series, float(times[0]), float(times[-1]),
-                           (*breakpoints, *jump_times), tolerance, max_piece, short=step,
-                           grid=(step, float(np.median(np.diff(source_times)))),
-                           keep=jump_times, outputs=np.union1d(times, source_times),
-                           references=covariance_references(F_series, noise, P0, jumps),
-                           G_series=G_series)
+    pieces = constant_pieces(F_series, float(times[0]), float(times[-1]),
+                             (*breakpoints, *jump_times), tolerance, max_piece, short=step,
+                             grid=(step, float(np.median(np.diff(source_times)))),
+                             keep=jump_times, outputs=np.union1d(times, source_times),
+                             references=covariance_references(F_series, noise, P0, jumps),
+                             G_series=G_series, interpolated=interpolated)
+    return cut_at(pieces, source_times, F_series, G_series) if interpolated else pieces
+
+
+def cut_at(pieces: Sequence[Piece], times: np.ndarray, F_series: FSeries,
+           G_series: FSeries | None = None) -> tuple[Piece, ...]:
+    """The pieces with every one whose F varies cut at the ``times`` [s] strictly inside it
+    (each part its own Magnus piece, from F sampled on it)."""
+    times = np.asarray(times, dtype=float)
+    parts: list[tuple[float, float]] = []
+    owner: list[int] = []
+    for k, piece in enumerate(pieces):
+        if piece.samples is None:
+            continue
+        inside = times[(times > piece.start) & (times < piece.end)]
+        if len(inside):
+            edges = [piece.start, *inside.tolist(), piece.end]
+            parts += list(zip(edges[:-1], edges[1:]))
+            owner += [k] * (len(edges) - 1)
+    if not parts:
+        return tuple(pieces)
+    spans = np.array(parts)
+    at = (spans[:, :1] + _SAMPLES * (spans[:, 1:] - spans[:, :1])).ravel()
+    values = F_series(at)
+    samples = values.reshape((len(parts), len(_SAMPLES), *values.shape[1:]))
+    g = [None] * len(parts) if G_series is None else \
+        G_series(at).reshape((len(parts), len(_SAMPLES), values.shape[1], -1))
+    replaced: dict[int, list[Piece]] = {}
+    for k, (a, b), sample, g_sample in zip(owner, parts, samples, g):
+        replaced.setdefault(k, []).append(_magnus_piece(a, b, sample, g_sample, True))
+    out: list[Piece] = []
+    for k, piece in enumerate(pieces):
+        out += replaced.get(k, [piece])
+    return tuple(out)
 
 
 def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
@@ -670,13 +881,15 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
     jumps = tuple(sorted(jumps, key=lambda jump: jump[0]))
     jump_times = [t for t, _ in jumps]
     pieces = mission_pieces(F_series, G, Qc, P0, times, source_times, breakpoints, jumps,
-                            tolerance, max_piece, G_series)
+                            tolerance, max_piece, G_series, interpolated=True)
     inputs = np.flatnonzero(np.any(source_qc > 0, axis=0) | (np.diag(Qc) > 0))
     cache = _StepCache(pieces, G, Qc, inputs)
 
     P = np.empty((len(times), *P0.shape))
     P[0] = np.array(P0, dtype=float)
-    _march_total(cache, _steps(pieces, times, jump_times), P, jumps, advance)
+    whole = _whole_steps(cache, pieces, inputs)
+    interpolated = fill_interpolated(cache, pieces, times, P, jumps, advance, F_series,
+                                     G_series, tolerance)
 
     weights = source_qc[:, inputs]
     source_p0 = np.asarray(source_p0, dtype=float)
@@ -688,22 +901,11 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
         stack[:, diagonal, diagonal] = source_p0
     source_P = np.empty((len(source_times), *stack.shape))
     source_P[0] = stack
-    steps = _steps(pieces, source_times, jump_times)
-    for count, (k, dt, reached, jump) in enumerate(zip(steps.piece.tolist(),
-                                                       steps.length.tolist(),
-                                                       steps.reached.tolist(),
-                                                       steps.jump.tolist())):
-        phi, unit = cache.unit_step(k, dt)
-        noise = weights @ unit.reshape(len(unit), P0.size)
-        stack = sandwich(phi, stack) + noise.reshape(stack.shape)
-        if jump >= 0:
-            stack = sandwich(jumps[jump][1], stack)
-        if reached >= 0:
-            source_P[reached] = stack
-        if count % 64 == 0:
-            advance(0.7 + 0.3 * count / len(steps.piece))
+    _march_sources(cache, _steps(pieces, source_times, jump_times), source_P, weights, jumps,
+                   whole, advance)
     advance(1.0)
-    total = P[:: max(1, len(times) // 128)]
+    marched = P[~interpolated]
+    total = marched[:: max(1, len(marched) // 128)]
     peak = np.diag(np.diagonal(total, axis1=-2, axis2=-1).max(axis=0))
     check_covariance(total, scale=peak)
     sample = source_P[:: max(1, len(source_times) // 32)]

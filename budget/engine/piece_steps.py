@@ -1,0 +1,99 @@
+"""The steps of many varying pieces at once: transitions and noise responses.
+
+A piece of length h with the constant Magnus matrix F and lifted noise columns L_j = (I + D) G
+e_j (one per unit input j) has the transition Phi = expm(F h) and, for each input, the
+discrete noise Qd_j = int_0^h expm(F u) L_j L_j' expm(F u)' du. Gauss-Legendre quadrature
+writes Qd_j = sum_i r_ij r_ij' with the responses r_ij = sqrt(w_i) expm(F u_i) L_j at the
+nodes u_i: a factor of rank (nodes) per input, which later steps can carry forward as vectors
+(n values per node) instead of n x n matrices.
+
+All pieces are balanced with one set of power-of-two state scales (rad against m), their
+steps split into 2^p equal parts of unit 1-norm so that one Taylor polynomial gives every
+exponential (``budget.engine.covariance.exponentials``, error below 1e-17), and the parts
+chained: the responses of part q are Phi_part^q times those of the first part (same F). The
+pieces are processed in groups of equal p, as stacks: one batched product per Taylor term
+instead of one small product per piece and term.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import matrix_balance
+
+NODES, NODE_WEIGHTS = np.polynomial.legendre.leggauss(8)
+"""Gauss-Legendre nodes and weights on [-1, 1], as in ``column_noises``."""
+
+DEGREE = 18
+"""Degree of the Taylor polynomial (remainder below 1/19! at unit 1-norm)."""
+
+CHUNK = 256
+"""Pieces per stack (bounds the memory of the Taylor terms: CHUNK (DEGREE + 1) n² values)."""
+
+
+@dataclass(frozen=True)
+class PieceStep:
+    """The step over one whole piece.
+
+    phi : (n, n) transition; responses : (c, n, k) noise responses of the k unit inputs at
+    the c quadrature nodes, each already weighted, so that Qd_j = sum_c r_cj r_cj'.
+    """
+
+    phi: np.ndarray
+    responses: np.ndarray
+
+    def unit_noises(self) -> np.ndarray:
+        """Qd_j of every unit input (k, n, n)."""
+        return np.einsum("cnj,cmj->jnm", self.responses, self.responses)
+
+    def total_noise(self, intensities: np.ndarray) -> np.ndarray:
+        """sum_j q_j Qd_j (n, n) for the input intensities q (k,)."""
+        weighted = self.responses * np.sqrt(intensities)
+        flat = np.swapaxes(weighted, 1, 2).reshape(-1, weighted.shape[1])
+        return flat.T @ flat
+
+
+def piece_steps(F: np.ndarray, columns: np.ndarray, lengths: np.ndarray) -> list[PieceStep]:
+    """Steps of K pieces: F (K, n, n) [1/s], lifted noise columns (K, k, n), lengths (K,) [s]."""
+    F = np.asarray(F, dtype=float)
+    _, (scale, _) = matrix_balance(np.abs(F).max(axis=0), permute=False, separate=True)
+    ratio = scale[None, :] / scale[:, None]
+    balanced = F * ratio
+    norms = np.abs(balanced).sum(axis=1).max(axis=1) * lengths                  # 1-norms
+    powers = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300)))).astype(int)
+    out: list[PieceStep | None] = [None] * len(F)
+    for p in np.unique(powers):
+        chosen = np.flatnonzero(powers == p)
+        for start in range(0, len(chosen), CHUNK):
+            group = chosen[start:start + CHUNK]
+            parts = 2 ** int(p)
+            steps = _group(balanced[group], columns[group] / scale, lengths[group] / parts,
+                           parts)
+            for index, (phi, responses) in zip(group.tolist(), steps):
+                out[index] = PieceStep(phi / ratio, responses * scale[None, :, None])
+    return out
+
+
+def _group(A: np.ndarray, columns: np.ndarray, h: np.ndarray, parts: int):
+    """Balanced stacks: A (G, n, n), columns (G, k, n), part length h (G,), parts per piece."""
+    G, n, _ = A.shape
+    scaled = A * h[:, None, None]
+    terms = np.empty((DEGREE + 1, G, n, n))
+    terms[0] = np.eye(n)
+    for d in range(1, DEGREE + 1):
+        terms[d] = terms[d - 1] @ scaled / d
+    fractions = np.concatenate([0.5 * (NODES + 1.0), [1.0]])
+    weights = fractions[:, None] ** np.arange(DEGREE + 1)                          # (9, D+1)
+    exps = np.tensordot(weights, terms, 1)                                          # (9, G, n, n)
+    response = exps[:-1] @ np.swapaxes(columns, 1, 2)[None]                        # (8, G, n, k)
+    response = response * np.sqrt(0.5 * h[None, :, None, None] * NODE_WEIGHTS[:, None, None,
+                                                                              None])
+    part = exps[-1]
+    blocks = [response]
+    power = part
+    for _ in range(1, parts):
+        blocks.append(power[None] @ response)
+        power = power @ part
+    responses = np.concatenate(blocks)                                              # (8p, G, n, k)
+    return [(power[g] if parts > 1 else part[g], responses[:, g]) for g in range(G)]
