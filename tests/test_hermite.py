@@ -29,6 +29,18 @@ def test_septic_reproduces_a_polynomial_of_degree_seven_and_flags_the_quintic():
     expected = np.array([derivative(x, 0) + 10 * np.eye(3) for x in s])
     assert np.allclose(values, expected, rtol=0, atol=1e-12)
     assert error.max() > 1e-3        # a degree-7 term is beyond the quintic
+    # a quintic polynomial: both agree, so the error estimate vanishes; and a stack of two
+    # pieces gives each piece's own values
+    coefficients[6:] = 0.0
+    offset = 10 * np.eye(3) * (np.arange(4) == 0)[:, None, None]
+    start = np.array([derivative(0.0, d) for d in range(4)]) + offset
+    end = np.array([derivative(1.0, d) for d in range(4)]) + offset
+    quintic_values, quintic_error = hermite.interpolate(start, end, s)
+    assert quintic_error.max() < 1e-12
+    stacked, stacked_error = hermite.interpolate(np.stack([start, start], 1),
+                                                 np.stack([end, end], 1), np.stack([s, s]))
+    assert np.allclose(stacked[1], quintic_values, rtol=0, atol=1e-13)
+    assert stacked_error.max() < 1e-12
 
 
 def test_derivatives_follow_the_closed_form_covariance():

@@ -40,6 +40,12 @@ HORIZON = 3600.0
 MIN_PIECE = 1e-3
 """Shortest piece the subdivision goes down to, at a jump of F [s]."""
 
+PARTS_MARGIN = 1.15
+"""Margin on the predicted number of parts of a piece whose end error is too large [-]."""
+
+MAX_PARTS = 64
+"""Most parts a piece is cut into at once [-]."""
+
 MAX_PIECE = 600.0
 """Longest piece the subdivision starts from, so that a periodic F cannot hide [s]."""
 
@@ -371,14 +377,25 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
         good = ((lengths <= MIN_PIECE)
                 | ((end_error <= tolerance * lengths / HORIZON)
                    & (~inside | (inner_error <= tolerance))))
+        # the end error goes as h^5 against an allowance in h: parts of h / ratio^(1/4) meet
+        # it; the outputs inside need halving (the inner error's order is not that clean)
+        allowance = tolerance * lengths / HORIZON
+        ratio = np.divide(end_error, allowance, out=np.full_like(end_error, np.inf),
+                          where=allowance > 0)
+        parts = np.where(interpolated & (ratio < np.inf),
+                         np.clip(np.ceil(PARTS_MARGIN * ratio ** 0.25), 2, MAX_PARTS), 2)
         following = []
-        for (a, b, k), sample, g_sample, fine in zip(level, samples, g_samples, good):
+        for (a, b, k), sample, g_sample, fine, count in zip(level, samples, g_samples, good,
+                                                             parts.astype(int).tolist()):
             if fine:
                 accepted.append(_magnus_piece(float(a), float(b), sample, g_sample,
                                               interpolated))
-            else:
+            elif count == 2:
                 middle = _snap(a, b, 0.5 * (a + b), grid)
                 following.extend([(a, middle, k), (middle, b, k)])
+            else:
+                cuts = np.linspace(a, b, count + 1).tolist()
+                following.extend((lo, hi, k) for lo, hi in zip(cuts[:-1], cuts[1:]))
         level = following
     accepted.sort(key=lambda piece: piece.start)
     merged = [accepted[0]]
@@ -664,18 +681,38 @@ def _march_sources(cache: _StepCache, steps: _Steps, source_P: np.ndarray,
     adds its noise, weights @ Qd_j."""
     stack = source_P[0]
     n = stack.shape[-1]
-    ends = np.flatnonzero(steps.reached >= 0)
-    begin = 0
-    for done, end in enumerate(ends.tolist()):
+    ends = np.flatnonzero(steps.reached >= 0).tolist()
+
+    def step_key(step: int) -> tuple[int, float]:
+        return int(steps.piece[step]), round(float(steps.length[step]), 9)
+
+    def plain(step: int) -> bool:
+        """A step that is an interval of its own, without a jump, on a constant piece."""
+        return steps.jump[step] < 0 and step_key(step) not in whole
+
+    begin = index = 0
+    while index < len(ends):
+        end = ends[index]
+        if end == begin and plain(end):
+            run = 1
+            while (index + run < len(ends) and ends[index + run] == end + run
+                   and plain(end + run) and step_key(end + run) == step_key(end)):
+                run += 1
+            if run >= BATCH:
+                stack = _march_source_run(cache.unit_step(*step_key(end)), stack, weights,
+                                          source_P, steps.reached[end:end + run])
+                begin, index = end + run, index + run
+                advance(0.7 + 0.3 * end / len(steps.piece))
+                continue
         interval = range(begin, end + 1)
-        begin = end + 1
+        begin, index, done = end + 1, index + 1, index
         M = np.eye(n)
         unit = np.zeros((weights.shape[1], n, n))
         carried = []
         for step in reversed(interval):
             if steps.jump[step] >= 0:
                 M = M @ jumps[steps.jump[step]][1]
-            key = (int(steps.piece[step]), round(float(steps.length[step]), 9))
+            key = step_key(step)
             if key in whole:
                 carried.append(M @ whole[key].responses)                     # (c, n, k)
                 M = M @ whole[key].phi
@@ -695,6 +732,33 @@ def _march_sources(cache: _StepCache, steps: _Steps, source_P: np.ndarray,
         source_P[steps.reached[end]] = stack
         if done % 16 == 0:
             advance(0.7 + 0.3 * end / len(steps.piece))
+
+
+def _march_source_run(step: tuple[np.ndarray, np.ndarray], stack: np.ndarray,
+                      weights: np.ndarray, source_P: np.ndarray, reached: np.ndarray
+                      ) -> np.ndarray:
+    """A run of K >= BATCH equal steps (Phi, unit noises Qd_j), one per output: the source
+    stack is marched at every M-th output only, M = ceil(sqrt(K)), and the outputs between
+    filled for all those anchors at once, P(j M + r) = Phi_r P(j M) Phi_r' + weights @ Qd_j,r,
+    as in ``_march_total``. Returns the stack at the last output."""
+    phi, unit = step
+    count, (sources, n, _) = len(reached), stack.shape
+    size = int(np.ceil(np.sqrt(count)))
+    phis, units = [phi], [unit]
+    for _ in range(1, size):
+        phis.append(phi @ phis[-1])
+        units.append(sandwich(phi, units[-1]) + unit if len(unit) else unit)
+    noises = [(weights @ u.reshape(len(u), n * n)).reshape(sources, n, n) for u in units]
+    anchors = np.empty(((count - 1) // size + 1, sources, n, n))
+    anchors[0] = stack
+    for j in range(1, len(anchors)):
+        anchors[j] = sandwich(phis[-1], anchors[j - 1]) + noises[-1]
+    for r in range(1, size + 1):
+        targets = reached[r - 1::size]
+        some = len(targets)
+        source_P[targets] = (sandwich(phis[r - 1], anchors[:some].reshape(-1, n, n))
+                             .reshape(some, sources, n, n) + noises[r - 1])
+    return source_P[reached[-1]]
 
 
 def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndarray,
@@ -728,15 +792,54 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
     P[kept] = marched[np.searchsorted(march_times, times[kept])]
     noise = cache.noise
     weights = hermite.end_weights(_SAMPLES)
+    by_count: dict[int, list] = {}
     for k, a, b in inner:
-        piece = pieces[k]
-        at_start = int(np.searchsorted(march_times, piece.start))
-        at_end = int(np.searchsorted(march_times, piece.end))
-        P_start = marched[at_start]
-        P_end = before.get(at_end, marched[at_end])
-        P[a:b] = _interpolate_piece(piece, P_start, P_end, times[a:b], weights, noise,
-                                    cache, F_series, G_series, tolerance)
+        by_count.setdefault(b - a, []).append((k, a, b))
+    for group in by_count.values():
+        for first in range(0, len(group), INTERPOLATION_CHUNK):
+            chunk = group[first:first + INTERPOLATION_CHUNK]
+            chosen = [pieces[k] for k, _, _ in chunk]
+            at_start = np.searchsorted(march_times, [p.start for p in chosen])
+            at_end = np.searchsorted(march_times, [p.end for p in chosen])
+            P_start = marched[at_start]
+            P_end = np.array([before.get(int(i), marched[i]) for i in at_end])
+            A, M = _derivative_data(chosen, weights, noise, cache.Qc)
+            ends = [hermite.derivatives(P_x, A[:, e], M[:, e])
+                    for e, P_x in enumerate((P_start, P_end))]
+            at = np.array([times[a:b] for _, a, b in chunk])
+            starts = np.array([[p.start] for p in chosen])
+            fractions = (at - starts) / (np.array([[p.end] for p in chosen]) - starts)
+            values, error = hermite.interpolate(ends[0], ends[1], fractions)
+            for j, (k, a, b) in enumerate(chunk):
+                if error[j].max() <= tolerance or b - a < 2:
+                    P[a:b] = values[j]
+                else:
+                    P[a:b] = _interpolate_piece(pieces[k], P_start[j], P_end[j], times[a:b],
+                                                weights, noise, cache, F_series, G_series,
+                                                tolerance)
     return skipped
+
+
+INTERPOLATION_CHUNK = 256
+"""Pieces whose outputs are interpolated together (bounds the memory of their derivatives)."""
+
+
+def _derivative_data(pieces: Sequence[Piece], weights: np.ndarray, noise: np.ndarray,
+                     Qc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A_d = d^d/ds^d (h F) and M_d = d^d/ds^d (h N) at both ends of each piece, from the
+    quartics through its samples: (3, 2, K, n, n) each, indexed (d, end, piece). ``noise`` is
+    G Qc G' of the model's G, for pieces without their own G."""
+    h = np.array([p.end - p.start for p in pieces])[None, None, :, None, None]
+    samples = np.array([p.samples for p in pieces])                       # (K, 5, n, n)
+    A = h * np.einsum("eds,ksij->dekij", weights, samples)
+    M = np.zeros_like(A)
+    for j, piece in enumerate(pieces):
+        if piece.g_samples is not None:                  # G varies over the piece
+            g = piece.g_samples
+            M[:, :, j] = np.einsum("eds,sij->deij", weights, g @ Qc @ np.swapaxes(g, 1, 2))
+        else:                                            # the model's G, or the piece's own
+            M[0, :, j] = noise if piece.G is None else piece.G @ Qc @ piece.G.T
+    return A, M * h
 
 
 def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
@@ -749,14 +852,9 @@ def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
     from budget.engine import hermite
 
     h = piece.end - piece.start
-    A = h * np.tensordot(weights, piece.samples, 1)                     # (2, 3, n, n)
-    if piece.g_samples is None:
-        M = np.zeros_like(A)
-        M[:, 0] = h * noise
-    else:
-        N = piece.g_samples @ cache.Qc @ np.swapaxes(piece.g_samples, 1, 2)
-        M = h * np.tensordot(weights, N, 1)
-    ends = [hermite.derivatives(P_x, A[e], M[e]) for e, P_x in enumerate((P_start, P_end))]
+    A, M = _derivative_data([piece], weights, noise, cache.Qc)
+    ends = [hermite.derivatives(P_x, A[:, e, 0], M[:, e, 0])
+            for e, P_x in enumerate((P_start, P_end))]
     values, error = hermite.interpolate(ends[0], ends[1], (at - piece.start) / h)
     if error.max() <= tolerance or depth >= 12 or len(at) < 2:
         return values

@@ -65,30 +65,43 @@ def end_weights(samples_at: np.ndarray) -> np.ndarray:
 
 
 def derivatives(P: np.ndarray, A: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """P and its first three s-derivatives (4, n, n) from P (n, n), A = (A0, A1, A2) and
-    M = (M0, M1, M2), each (3, n, n), by the recursion of the module docstring."""
+    """P and its first three s-derivatives (4, ..., n, n) from P (..., n, n), A = (A0, A1, A2)
+    and M = (M0, M1, M2), each (3, ..., n, n), by the recursion of the module docstring."""
     out = np.empty((4, *P.shape))
     out[0] = P
     for k in range(1, 4):
         term = sum(math.comb(k - 1, i) * (A[i] @ out[k - 1 - i]) for i in range(k))
-        out[k] = term + term.T + M[k - 1]
+        out[k] = term + np.swapaxes(term, -1, -2) + M[k - 1]
     return out
 
 
 def interpolate(start: np.ndarray, end: np.ndarray, s: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
-    """P at fractions ``s`` (m,) of a piece from the derivatives (4, n, n) at its ends.
+    """P at fractions ``s`` of pieces from the derivatives at their ends.
 
-    Returns the septic values (m, n, n) and, per output, the largest relative error of a
-    variance the quintic makes against the septic, |dP_ii| / P_ii (m,) [-] (states whose
-    variance is zero at both ends do not count; a variance is judged against at least 1e-6
-    of its larger end value)."""
-    ends = np.stack([start, end])                                          # (2, 4, n, n)
-    septic = np.tensordot(basis_weights(s, 3), ends, ((1, 2), (0, 1)))
-    quintic = np.tensordot(basis_weights(s, 2), ends[:, :3], ((1, 2), (0, 1)))
-    scale = np.maximum(np.diagonal(start[0]), np.diagonal(end[0]))         # (n,)
-    variance = np.diagonal(septic, axis1=1, axis2=2)
-    floor = np.maximum(variance, 1e-6 * scale)
-    difference = np.abs(np.diagonal(septic - quintic, axis1=1, axis2=2))
-    relative = np.where(scale > 0, difference / np.where(floor > 0, floor, 1.0), 0.0)
-    return septic, relative.max(axis=1)
+    start, end : (4, n, n), or (4, K, n, n) for K pieces; s : (m,), or (K, m) with the same
+    number m of outputs in each piece. Returns the septic values (m, n, n) or (K, m, n, n)
+    and, per output, the largest relative error of a variance the quintic makes against the
+    septic, |dP_ii| / P_ii, (m,) or (K, m) [-] (states whose variance is zero at both ends do
+    not count; a variance is judged against at least 1e-6 of its larger end value)."""
+    single = start.ndim == 3
+    if single:
+        start, end, s = start[:, None], end[:, None], np.asarray(s, dtype=float)[None]
+    s = np.asarray(s, dtype=float)
+    count, m = s.shape
+    n = start.shape[-1]
+    ends = np.stack([start, end], axis=1)                                  # (4, 2, K, n, n)
+    data = np.moveaxis(ends, 2, 0).reshape(count, 8, n * n)                # (K, 8, n²)
+    septic = basis_weights(s.ravel(), 3).reshape(count, m, 8)
+    quintic = np.zeros((count, m, 4, 2))                                   # (d, e) as data
+    quintic[..., :3, :] = np.swapaxes(basis_weights(s.ravel(), 2), 1, 2).reshape(count, m, 3, 2)
+    quintic = quintic.reshape(count, m, 8)
+    septic = np.swapaxes(septic.reshape(count, m, 2, 4), 2, 3).reshape(count, m, 8)
+    values = (septic @ data).reshape(count, m, n, n)
+    diagonal = data.reshape(count, 8, n, n)[:, :, np.arange(n), np.arange(n)]   # (K, 8, n)
+    difference = np.abs((septic - quintic) @ diagonal)                    # (K, m, n)
+    scale = np.maximum(diagonal[:, 0], diagonal[:, 1])[:, None, :]         # (K, 1, n)
+    variance = np.maximum(np.diagonal(values, axis1=-2, axis2=-1), 1e-6 * scale)
+    relative = np.where(scale > 0, difference / np.where(variance > 0, variance, 1.0), 0.0)
+    error = relative.max(axis=-1)
+    return (values[0], error[0]) if single else (values, error)
