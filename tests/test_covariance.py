@@ -157,3 +157,28 @@ def test_covariance_check_catches_a_negative_eigenvalue():
         check_covariance(np.array([[4.0, 2.1], [2.1, 1.0]]))
     with pytest.raises(ValueError, match="symmetric"):
         check_covariance(np.array([[4.0, 1.0], [0.0, 1.0]]))
+
+
+def test_sources_seen_through_rows_equal_the_full_matrices_seen_through_them(monkeypatch):
+    # a constant F over a long run of equal source steps takes the projected route (row
+    # products only); a time-varying one the general route; both must give R P_s R' of the
+    # full propagation, and the sources must add up to R P R'
+    from budget.engine import covariance
+
+    runs = []
+    projected = covariance._project_source_run
+    monkeypatch.setattr(covariance, "_project_source_run",
+                        lambda *args: runs.append(len(args[4])) or projected(*args))
+    rows = np.array([[1.0, 0.0, 0.0], [0.3, 0.0, 1.0]])
+    times = np.arange(0.0, 7201.0, 30.0)
+    for F_series in (constant(schuler_toy(np.array([0.0]))[0]), schuler_toy):
+        full = propagate(F_series, TOY_G, TOY_QC, TOY_P0, TOY_SOURCE_P0, TOY_SOURCE_QC, times,
+                         times[::2])
+        seen = propagate(F_series, TOY_G, TOY_QC, TOY_P0, TOY_SOURCE_P0, TOY_SOURCE_QC, times,
+                         times[::2], source_rows=lambda t: np.broadcast_to(rows, (len(t), 2, 3)))
+        expected = np.einsum("an,ksnm,bm->ksab", rows, full.source_P, rows)
+        scale = np.abs(expected).max(axis=(1, 2, 3))[:, None, None, None]
+        assert np.allclose(seen.source_P / scale, expected / scale, rtol=0, atol=1e-11)
+        total = np.einsum("an,knm,bm->kab", rows, full.P[::2], rows)
+        assert np.allclose(seen.source_P.sum(axis=1), total, rtol=1e-9, atol=0)
+    assert runs == [120]             # the constant F's whole run, projected

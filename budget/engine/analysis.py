@@ -1,6 +1,6 @@
 """The analysis of one spec, read like the pipeline.
 
-``analyse``: build_trajectory -> build_model -> propagate -> compute_budget -> check, then the
+``analyse``: build_trajectory -> build_model -> propagate -> budget_of -> check, then the
 results.json content of ``budget.engine.results``.
 """
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from budget.engine.budget import compute_budget
+from budget.engine.budget import budget_of
 from budget.engine.covariance import Propagation, propagate
 from budget.engine.filter import aided_propagate, fix_times
 from budget.engine.limits import check_free_vertical, warnings_for
@@ -84,7 +84,7 @@ def propagate_model(model: ErrorModel, times: np.ndarray, source_times: np.ndarr
                     **options) -> Propagation:
     """:func:`budget.engine.covariance.propagate` of a model's matrices and sources along its
     trajectory (F may jump at segment boundaries, the state at velocity steps: model.jumps,
-    those inside ``times``); options: tolerance, max_piece, advance."""
+    those inside ``times``); options: tolerance, max_piece, advance, source_rows."""
     jumps = tuple((t, J) for t, J in model.jumps if times[0] < t < times[-1])
     n = len(model.states)
     p0 = np.array([s.P0 for s in model.sources]).reshape(len(model.sources), n, n)
@@ -177,21 +177,22 @@ def analyse(spec: Spec, advance: Advance | None = None) -> Analysis:
     times, share_times, budget_times = time_grids(spec)
     check_free_vertical(spec, model, free_span(spec))
     if spec.aiding is None:
-        propagation = propagate_model(model, times, share_times, advance=advance)
+        propagation = propagate_model(model, times, share_times, advance=advance,
+                                      source_rows=lambda t: model.C_series(t)[:, :3])
+        positions = propagation.source_P
     else:
         gnss = gnss_measurements(model, spec.aiding)
         model = gnss.model
         propagation = propagate_aided(gnss, spec, times, share_times, advance=advance)
+        positions = output_covariance(model.C_series(share_times)[:, None, :3],
+                                      propagation.source_P)
     C = model.C_series(times)
-    share_C = C[np.searchsorted(times, share_times)] if np.all(np.isin(share_times, times)) \
-        else model.C_series(share_times)
     series = sigma_series(output_covariance(C, propagation.P))
     names = tuple(s.name for s in model.sources)
-    budgets = tuple(
-        compute_budget(names, share_C[k, :3], propagation.source_P[k], share_times[k])
-        for k in np.searchsorted(share_times, budget_times))
+    budgets = tuple(budget_of(names, positions[k], share_times[k])
+                    for k in np.searchsorted(share_times, budget_times))
     verdicts = check(spec, times, series)
-    results = results_dict(spec, model, propagation, series, budgets, verdicts, share_C,
+    results = results_dict(spec, model, propagation, series, budgets, verdicts, positions,
                            warnings_for(model, series))
     if spec.aiding is not None:
         results.update(aiding_results(spec, model, propagation, series))

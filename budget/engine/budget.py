@@ -102,7 +102,11 @@ def compute_budget(names: tuple[str, ...], C: np.ndarray, source_P: np.ndarray,
     names : (S,) source names; C : (3, n) output rows north, east, up [m per state unit];
     source_P : (S, n, n) covariance driven by each source alone; at : the time [s].
     """
-    Y = position_covariance(C, source_P)
+    return budget_of(names, position_covariance(C, source_P), at)
+
+
+def budget_of(names: tuple[str, ...], Y: np.ndarray, at: float) -> Budget:
+    """The budget at one time from each source's north/east/up covariance Y (S, 3, 3) [m²]."""
     total = Y.sum(axis=0)
     shares = drms_shares(Y)
     order = np.argsort(-shares, kind="stable")

@@ -119,8 +119,9 @@ class Propagation:
     """Propagated covariances.
 
     times : (T,) [s]; P : (T, n, n) total covariance at ``times``;
-    source_times : (K,) [s]; source_P : (K, S, n, n) covariance driven by each source alone;
-    pieces : the constant-F pieces used.
+    source_times : (K,) [s]; source_P : (K, S, n, n) covariance driven by each source alone,
+    or (K, S, p, p) the same seen through the output rows R (p, n) given to ``propagate``,
+    R P_s R'; pieces : the constant-F pieces used.
     """
 
     times: np.ndarray
@@ -670,18 +671,32 @@ def _whole_steps(cache: _StepCache, pieces: Sequence[Piece], inputs: np.ndarray)
     return {(k, round(h, 9)): step for k, h, step in zip(varying, lengths.tolist(), steps)}
 
 
-def _march_sources(cache: _StepCache, steps: _Steps, source_P: np.ndarray,
-                   weights: np.ndarray, jumps: Jumps, whole: dict, advance: Advance) -> None:
-    """Fill source_P (K, S, n, n), source_P[0] set, output to output over the steps.
+def seen_through(R: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """R P R' for rows R (p, n) or (K, p, n) and covariances P (..., n, n), symmetrised."""
+    R = np.asarray(R, dtype=float)
+    if R.ndim == 2:
+        Y = R @ P @ R.T
+    else:
+        Y = np.einsum("kan,k...nm,kbm->k...ab", R, P, R)
+    return 0.5 * (Y + np.swapaxes(Y, -1, -2))
+
+
+def _march_sources(cache: _StepCache, steps: _Steps, stack: np.ndarray, source_P: np.ndarray,
+                   weights: np.ndarray, jumps: Jumps, whole: dict, advance: Advance,
+                   rows: np.ndarray | None = None) -> None:
+    """Fill source_P (K, S, n, n), or (K, S, p, p) seen through ``rows`` (K, p, n), from the
+    source stack (S, n, n) at the first time, output to output over the steps.
 
     Between two outputs the steps are chained backwards from the later one: M, the
     transition from a step's end to the output, carries each whole varying piece's noise
     responses forward as vectors (``piece_steps``), and the other steps' unit noises as
     M Qd_j M'; then the source stack takes one product with the interval's transition and
     adds its noise, weights @ Qd_j."""
-    stack = source_P[0]
     n = stack.shape[-1]
     ends = np.flatnonzero(steps.reached >= 0).tolist()
+
+    def store(at: int, value: np.ndarray) -> None:
+        source_P[at] = value if rows is None else seen_through(rows[at], value)
 
     def step_key(step: int) -> tuple[int, float]:
         return int(steps.piece[step]), round(float(steps.length[step]), 9)
@@ -699,8 +714,13 @@ def _march_sources(cache: _StepCache, steps: _Steps, source_P: np.ndarray,
                    and plain(end + run) and step_key(end + run) == step_key(end)):
                 run += 1
             if run >= BATCH:
-                stack = _march_source_run(cache.unit_step(*step_key(end)), stack, weights,
-                                          source_P, steps.reached[end:end + run])
+                reached = steps.reached[end:end + run]
+                if rows is not None and np.all(rows[reached] == rows[reached[0]]):
+                    stack = _project_source_run(cache.unit_step(*step_key(end)), stack,
+                                                weights, source_P, reached, rows[reached[0]])
+                else:
+                    stack = _march_source_run(cache.unit_step(*step_key(end)), stack,
+                                              weights, store, reached)
                 begin, index = end + run, index + run
                 advance(0.7 + 0.3 * end / len(steps.piece))
                 continue
@@ -729,13 +749,13 @@ def _march_sources(cache: _StepCache, steps: _Steps, source_P: np.ndarray,
             unit += np.einsum("cnj,cmj->jnm", responses, responses)
         noise = weights @ unit.reshape(len(unit), n * n)
         stack = sandwich(M, stack) + noise.reshape(stack.shape)
-        source_P[steps.reached[end]] = stack
+        store(int(steps.reached[end]), stack)
         if done % 16 == 0:
             advance(0.7 + 0.3 * end / len(steps.piece))
 
 
 def _march_source_run(step: tuple[np.ndarray, np.ndarray], stack: np.ndarray,
-                      weights: np.ndarray, source_P: np.ndarray, reached: np.ndarray
+                      weights: np.ndarray, store: Callable, reached: np.ndarray
                       ) -> np.ndarray:
     """A run of K >= BATCH equal steps (Phi, unit noises Qd_j), one per output: the source
     stack is marched at every M-th output only, M = ceil(sqrt(K)), and the outputs between
@@ -753,12 +773,59 @@ def _march_source_run(step: tuple[np.ndarray, np.ndarray], stack: np.ndarray,
     anchors[0] = stack
     for j in range(1, len(anchors)):
         anchors[j] = sandwich(phis[-1], anchors[j - 1]) + noises[-1]
+    last = None
     for r in range(1, size + 1):
         targets = reached[r - 1::size]
         some = len(targets)
-        source_P[targets] = (sandwich(phis[r - 1], anchors[:some].reshape(-1, n, n))
-                             .reshape(some, sources, n, n) + noises[r - 1])
-    return source_P[reached[-1]]
+        values = (sandwich(phis[r - 1], anchors[:some].reshape(-1, n, n))
+                  .reshape(some, sources, n, n) + noises[r - 1])
+        store(targets, values)
+        if targets[-1] == reached[-1]:
+            last = values[-1]
+    return last
+
+
+def _project_source_run(step: tuple[np.ndarray, np.ndarray], stack: np.ndarray,
+                        weights: np.ndarray, source_P: np.ndarray, reached: np.ndarray,
+                        R: np.ndarray) -> np.ndarray:
+    """A run of K equal steps (Phi, unit noises Qd_j) whose outputs are all seen through the
+    same rows R (p, n): R P_s(r) R' = (R Phi^r) P_s(0) (R Phi^r)' + sum_j w_sj sum_{i<r}
+    (R Phi^i) Qd_j (R Phi^i)', from the K row products R Phi^i alone (p x n each), without
+    the n x n covariances in between. Returns the full stack at the run's end (Phi^K and the
+    unit noises of K steps by doubling)."""
+    phi, unit = step
+    count, (sources, n, _), p = len(reached), stack.shape, len(R)
+    seen = np.empty((count + 1, p, n))
+    seen[0] = R
+    for i in range(count):
+        seen[i + 1] = seen[i] @ phi
+    start = np.swapaxes(stack, 0, 1).reshape(n, sources * n)                  # (n, S n)
+    half = (seen[1:].reshape(-1, n) @ start).reshape(count, p, sources, n)
+    values = np.einsum("rasn,rbn->rsab", half, seen[1:])                       # (K, S, p, p)
+    if len(unit):
+        inputs = np.swapaxes(unit, 0, 1).reshape(n, len(unit) * n)
+        half = (seen[:-1].reshape(-1, n) @ inputs).reshape(count, p, len(unit), n)
+        parts = np.cumsum(np.einsum("rajn,rbn->rjab", half, seen[:-1]), axis=0)
+        values += np.einsum("sj,rjab->rsab", weights, parts)
+    source_P[reached] = 0.5 * (values + np.swapaxes(values, -1, -2))
+    power, total = _doubled(phi, unit, count)
+    noise = (weights @ total.reshape(len(total), n * n)).reshape(stack.shape)
+    return sandwich(power, stack) + noise
+
+
+def _doubled(phi: np.ndarray, unit: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Phi^count and the unit noises of ``count`` equal steps, by repeated doubling."""
+    power, total = np.eye(len(phi)), np.zeros_like(unit)
+    step_phi, step_unit = phi, unit
+    while count:
+        if count & 1:
+            total = sandwich(step_phi, total) + step_unit if len(unit) else total
+            power = step_phi @ power
+        count >>= 1
+        if count:
+            step_unit = sandwich(step_phi, step_unit) + step_unit if len(unit) else step_unit
+            step_phi = step_phi @ step_phi
+    return power, total
 
 
 def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndarray,
@@ -949,7 +1016,8 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
               source_times: np.ndarray, breakpoints: Sequence[float] = (),
               tolerance: float = DEFAULT_TOLERANCE, max_piece: float = MAX_PIECE,
               advance: Advance | None = None, jumps: Jumps = (),
-              G_series: FSeries | None = None) -> Propagation:
+              G_series: FSeries | None = None,
+              source_rows: FSeries | None = None) -> Propagation:
     """Propagate the total covariance on ``times`` and each source's on ``source_times``.
 
     Parameters
@@ -965,6 +1033,9 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
         each source's), before the output at that time is recorded.
     G_series : times (N,) [s] -> G (N, n, m) where G varies along the route (a strapdown
         IMU's noises turn with the body); G is then only its shape.
+    source_rows : times (K,) [s] -> rows R (K, p, n): each source's covariance is kept as
+        R P_s R' only (p x p), e.g. the position outputs; where F and R stay constant over
+        many source times, those are then found without the full matrices in between.
 
     Returns
     -------
@@ -997,17 +1068,24 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
         stack = np.zeros((len(source_p0), *P0.shape))
         diagonal = np.arange(P0.shape[0])
         stack[:, diagonal, diagonal] = source_p0
-    source_P = np.empty((len(source_times), *stack.shape))
-    source_P[0] = stack
-    _march_sources(cache, _steps(pieces, source_times, jump_times), source_P, weights, jumps,
-                   whole, advance)
+    rows = None if source_rows is None else np.asarray(source_rows(source_times), dtype=float)
+    kept = stack.shape if rows is None else (len(stack), rows.shape[1], rows.shape[1])
+    source_P = np.empty((len(source_times), *kept))
+    source_P[0] = stack if rows is None else seen_through(rows[0], stack)
+    _march_sources(cache, _steps(pieces, source_times, jump_times), stack, source_P, weights,
+                   jumps, whole, advance, rows)
     advance(1.0)
     marched = P[~interpolated]
     total = marched[:: max(1, len(marched) // 128)]
     peak = np.diag(np.diagonal(total, axis1=-2, axis2=-1).max(axis=0))
     check_covariance(total, scale=peak)
     sample = source_P[:: max(1, len(source_times) // 32)]
-    check_covariance(sample, scale=np.maximum(sample.sum(axis=1)[:, None], peak))
+    if rows is None:
+        check_covariance(sample, scale=np.maximum(sample.sum(axis=1)[:, None], peak))
+    else:
+        summed = sample.sum(axis=1)
+        seen_peak = np.diag(np.diagonal(summed, axis1=-2, axis2=-1).max(axis=0))
+        check_covariance(sample, scale=np.maximum(summed[:, None], seen_peak))
     return Propagation(times, P, source_times, source_P, pieces)
 
 

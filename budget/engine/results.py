@@ -16,7 +16,6 @@ import numpy as np
 from budget import __version__
 from budget.engine.budget import Budget, drms_shares
 from budget.engine.covariance import Propagation
-from budget.engine.metrics import output_covariance
 from budget.engine.verdict import Verdict
 from budget.model.error_model import ErrorModel
 from budget.spec.types import Spec
@@ -35,11 +34,14 @@ SIGMA_KEYS = {"north": "north_m", "east": "east_m", "up": "up_m",
 
 def results_dict(spec: Spec, model: ErrorModel, propagation: Propagation,
                  series: dict[str, np.ndarray], budgets: tuple[Budget, ...],
-                 verdicts: tuple[Verdict, ...], share_C: np.ndarray, warnings: list[str]) -> dict:
-    """The results.json content: the contract keys plus the extras of docs/covariance.md."""
+                 verdicts: tuple[Verdict, ...], positions: np.ndarray,
+                 warnings: list[str]) -> dict:
+    """The results.json content: the contract keys plus the extras of docs/covariance.md.
+
+    positions : (K, S, 3, 3) each source's north/east/up covariance at the share times [m²].
+    """
     share_times = propagation.source_times
-    Y = output_covariance(share_C[:, None, :3], propagation.source_P)
-    shares = drms_shares(Y)
+    shares = drms_shares(positions)
     nominal = model.trajectory.sample(share_times)
     speed = np.hypot(nominal.velocity[:, 0], nominal.velocity[:, 1])
     heading = np.degrees(np.arctan2(nominal.velocity[:, 0], nominal.velocity[:, 1])) % 360.0
