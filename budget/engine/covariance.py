@@ -270,8 +270,8 @@ def balanced_references(F_series: FSeries) -> References:
     return references
 
 
-def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarray,
+                 with_inner: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The error estimates of candidate pieces from F at their five samples.
 
     samples : (N, 5, n, n) [1/s]; lengths : (N,) [s]; references : (N, R, n, n) covariances
@@ -288,7 +288,8 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     - end: one fourth-order Magnus step over the piece against two over its halves, on the
       transition matrix: an estimate of the error at the piece's end, of order h^5;
     - inner: the largest integral of F - F_piece from the start to a quarter point, the
-      first-order error of the transition to an output inside the piece.
+      first-order error of the transition to an output inside the piece (zeros without
+      ``with_inner``).
     """
     from scipy.linalg import expm
 
@@ -302,17 +303,19 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     first, second = _magnus(halves[:2], 0.5 * h), _magnus(halves[2:], 0.5 * h)
     exp = expm(np.concatenate([whole, first, second])).reshape((3, *whole.shape))
     end = exp[0] - exp[2] @ exp[1]                                      # (N, n, n)
-    inner = (np.tensordot(_INTEGRALS, scaled, (1, 1)) * h
-             - _INNER[:, None, None, None] * whole[None])               # (3, N, n, n)
     P = references / (base[:, None, :, None] * base[:, None, None, :])  # (N, R, n, n)
     variance = np.diagonal(P, axis1=-2, axis2=-1)                      # (N, R, n)
     variance = np.where(variance > 0, variance, 1.0)
 
     def measure(E: np.ndarray) -> np.ndarray:
         EP = E[..., None, :, :] @ P                                      # (..., N, R, n, n)
-        spread = np.einsum("...nrij,...nij->...nri", EP, E)              # (E P E')_ii
+        spread = (EP * E[..., None, :, :]).sum(axis=-1)                  # (E P E')_ii
         return np.sqrt(np.clip(spread, 0.0, None) / variance).max(axis=(-2, -1))
 
+    if not with_inner:
+        return measure(end), np.zeros(len(lengths))
+    inner = (np.tensordot(_INTEGRALS, scaled, (1, 1)) * h
+             - _INNER[:, None, None, None] * whole[None])               # (3, N, n, n)
     return measure(end), measure(inner).max(axis=0)
 
 
@@ -367,7 +370,7 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
         g_samples = [None] * len(level) if G_series is None else \
             G_series(at.ravel()).reshape((len(level), len(_SAMPLES), len(values[0]), -1))
         end_error, inner_error = piece_errors(
-            samples, lengths, judged[[k for _, _, k in level]])
+            samples, lengths, judged[[k for _, _, k in level]], not interpolated)
         if interpolated:
             inside = np.zeros(len(level), dtype=bool)
         elif len(outputs):
@@ -746,7 +749,8 @@ def _march_sources(cache: _StepCache, steps: _Steps, stack: np.ndarray, source_P
                 M = M @ phi
         if carried:
             responses = np.concatenate(carried)
-            unit += np.einsum("cnj,cmj->jnm", responses, responses)
+            columns = np.ascontiguousarray(np.transpose(responses, (2, 1, 0)))  # (k, n, c)
+            unit += columns @ np.swapaxes(columns, 1, 2)
         noise = weights @ unit.reshape(len(unit), n * n)
         stack = sandwich(M, stack) + noise.reshape(stack.shape)
         store(int(steps.reached[end]), stack)

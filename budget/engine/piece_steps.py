@@ -26,7 +26,12 @@ NODES, NODE_WEIGHTS = np.polynomial.legendre.leggauss(8)
 """Gauss-Legendre nodes and weights on [-1, 1], as in ``column_noises``."""
 
 DEGREE = 18
-"""Degree of the Taylor polynomial (remainder below 1/19! at unit 1-norm)."""
+"""Largest degree of the Taylor polynomial (remainder below 1/19! at unit 1-norm); a group of
+pieces whose 1-norms are all smaller takes the least degree whose remainder bound
+norm^(d+1) / (d+1)! is below REMAINDER."""
+
+REMAINDER = 1e-17
+"""Bound on the Taylor remainder relative to the exponential [-]."""
 
 CHUNK = 256
 """Pieces per stack (bounds the memory of the Taylor terms: CHUNK (DEGREE + 1) n² values)."""
@@ -42,10 +47,6 @@ class PieceStep:
 
     phi: np.ndarray
     responses: np.ndarray
-
-    def unit_noises(self) -> np.ndarray:
-        """Qd_j of every unit input (k, n, n)."""
-        return np.einsum("cnj,cmj->jnm", self.responses, self.responses)
 
     def total_noise(self, intensities: np.ndarray) -> np.ndarray:
         """sum_j q_j Qd_j (n, n) for the input intensities q (k,)."""
@@ -75,16 +76,28 @@ def piece_steps(F: np.ndarray, columns: np.ndarray, lengths: np.ndarray) -> list
     return out
 
 
+def _degree(norm: float) -> int:
+    """The least Taylor degree whose remainder bound at this 1-norm (at most 1) is below
+    REMAINDER, at most DEGREE."""
+    term = 1.0
+    for d in range(1, DEGREE + 1):
+        term *= norm / d
+        if term * norm / (d + 1) < REMAINDER:
+            return d
+    return DEGREE
+
+
 def _group(A: np.ndarray, columns: np.ndarray, h: np.ndarray, parts: int):
     """Balanced stacks: A (G, n, n), columns (G, k, n), part length h (G,), parts per piece."""
     G, n, _ = A.shape
     scaled = A * h[:, None, None]
-    terms = np.empty((DEGREE + 1, G, n, n))
+    degree = _degree(float(np.abs(scaled).sum(axis=1).max()))
+    terms = np.empty((degree + 1, G, n, n))
     terms[0] = np.eye(n)
-    for d in range(1, DEGREE + 1):
+    for d in range(1, degree + 1):
         terms[d] = terms[d - 1] @ scaled / d
     fractions = np.concatenate([0.5 * (NODES + 1.0), [1.0]])
-    weights = fractions[:, None] ** np.arange(DEGREE + 1)                          # (9, D+1)
+    weights = fractions[:, None] ** np.arange(degree + 1)                          # (9, d+1)
     exps = np.tensordot(weights, terms, 1)                                          # (9, G, n, n)
     response = exps[:-1] @ np.swapaxes(columns, 1, 2)[None]                        # (8, G, n, k)
     response = response * np.sqrt(0.5 * h[None, :, None, None] * NODE_WEIGHTS[:, None, None,
