@@ -16,12 +16,13 @@ last one.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from budget.physics.earth import WGS84, Earth
+from budget.physics.earth import WGS84, Earth, radii
 from budget.physics.navigation import position_rate, specific_force
 from budget.physics.nominal import Nominal
 from budget.spec.types import Mission, Segment, StartPoint
@@ -216,11 +217,18 @@ def _integrate_position(shell: Trajectory, start: StartPoint, step: float):
     for index in range(len(shell.segments)):
         t0, t1 = shell.segment_times[index], shell.segment_times[index + 1]
         nodes = _grid(t0, t1, step)
-        leg = np.array([index])
+        speed0, heading0, climb, turn, accel = (float(x) for x in shell.legs[index])
+        altitude0 = float(shell.segment_altitudes[index])
 
-        def rhs(t, y, leg=leg):
-            velocity, _, altitude = _kinematics(shell, leg, np.array([t]))
-            return position_rate(velocity[0], y[0], altitude[0], shell.earth)[:2]
+        def rhs(t, y, t0=t0, speed0=speed0, heading0=heading0, climb=climb, turn=turn,
+                accel=accel, altitude0=altitude0):
+            # eq. (2) with the leg's velocity (``_kinematics``) in scalars: the integrator
+            # calls this thousands of times in a long turn, where arrays of one cost 40 us
+            tau = t - t0
+            speed, heading = speed0 + accel * tau, heading0 + turn * tau
+            meridian, prime = radii(y[0], altitude0 + climb * tau, shell.earth)
+            return (speed * math.cos(heading) / meridian,
+                    speed * math.sin(heading) / (prime * math.cos(y[0])))
 
         if t1 > t0:
             solution = solve_ivp(rhs, (t0, t1), position, method="DOP853", t_eval=nodes,
