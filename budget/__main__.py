@@ -1,5 +1,5 @@
 """`python -m budget` runs the command line."""
 
-from budget.cli import main
+from budget.cli import run
 
-raise SystemExit(main())
+raise SystemExit(run())

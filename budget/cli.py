@@ -8,6 +8,7 @@ never mistaken for a failed requirement.
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import sys
@@ -136,8 +137,12 @@ def _one_blas_thread():
     return threadpool_limits(limits=1, user_api="blas")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the exit code."""
+def main(argv: Sequence[str] | None = None, *, whole_process: bool = False) -> int:
+    """Run the command line; return the exit code.
+
+    whole_process : this call is the process's whole life (the ``budget`` command,
+    ``python -m budget``; see :func:`run`), not one call among others (a test).
+    """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -149,7 +154,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return BAD_INPUT
     try:
         with _one_blas_thread():
-            return importlib.import_module(COMMANDS[args.command]).command(args)
+            command = importlib.import_module(COMMANDS[args.command]).command
+            if whole_process:
+                gc.freeze()   # the modules just imported live as long as the process
+            return command(args)
     except BudgetError as error:
         print(f"budget: {error}", file=sys.stderr)
         return BAD_INPUT
@@ -161,3 +169,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("budget: internal error (the traceback above is a bug of ins-budget)",
               file=sys.stderr)
         return INTERNAL_ERROR
+
+
+def run() -> int:
+    """The ``budget`` process (console script and ``python -m budget``): :func:`main` with the
+    cyclic garbage collector spared the work that a short-lived process does not need.
+
+    The objects of the imported modules (numpy, scipy, matplotlib, WeasyPrint: hundreds of
+    thousands) are moved out of the collector's view once imported, so that the collections
+    the command triggers scan only what the command made; and at the end everything is
+    frozen, so that the interpreter's exit does not collect a heap the system is about to take
+    back whole. Files are written and closed, and the output flushed, as on any exit.
+    """
+    code = main(whole_process=True)
+    gc.freeze()
+    return code

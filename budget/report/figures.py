@@ -1,6 +1,7 @@
 """Figures of the reports, drawn from results.json values with matplotlib (Agg, SVG).
 
-Every function takes plain results values and returns SVG bytes. The output is deterministic:
+Every function takes plain results values and returns SVG bytes (a :class:`Drawing`, which
+also carries the text-as-text twin that the PDF is drawn from). The output is deterministic:
 text is drawn as paths, the SVG hash salt is fixed and no date is written, so one spec gives the
 same bytes on every run. Nothing here touches the disk.
 """
@@ -17,6 +18,7 @@ matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
+from budget.report import twin_svg  # noqa: E402
 from budget.spec.units import DEG  # noqa: E402
 
 EARTH_RADIUS = 6_371_000.0
@@ -91,15 +93,26 @@ def _figure(height: float = HEIGHT) -> Figure:
     return figure
 
 
-def _svg(figure: Figure) -> bytes:
-    buffer = io.BytesIO()
+class Drawing(bytes):
+    """A figure's SVG with its text as glyph outlines (what the HTML shows and the report folder
+    holds), carrying ``printed``: the same drawing with its text as text, for the PDF."""
+
+    printed: bytes
+
+
+def _svg(figure: Figure) -> Drawing:
+    """Both SVGs of ``figure`` from one draw (``budget.report.twin_svg``)."""
+    screen, printed = io.BytesIO(), io.BytesIO()
     with matplotlib.rc_context(RC):
-        figure.savefig(buffer, format="svg", metadata={"Date": None})
-    return buffer.getvalue()
+        figure.savefig(screen, format="svg", metadata={"Date": None}, backend=twin_svg.BACKEND,
+                       text_svg=printed)
+    drawing = Drawing(screen.getvalue())
+    drawing.printed = printed.getvalue()
+    return drawing
 
 
-def _draw(draw, height: float = HEIGHT) -> bytes:
-    """Build a figure with ``draw(figure)`` under the product's settings; return SVG bytes."""
+def _draw(draw, height: float = HEIGHT) -> Drawing:
+    """Build a figure with ``draw(figure)`` under the product's settings; return its SVG."""
     with matplotlib.rc_context(RC):
         figure = _figure(height)
         draw(figure)

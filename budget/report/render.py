@@ -68,7 +68,8 @@ def assets(templates: Templates) -> dict[str, bytes]:
 
 
 class ReportFetcher(URLFetcher):
-    """Serves the report's own files from memory and refuses every other URL.
+    """Serves the report's own files from memory and refuses every other URL; a figure is
+    served as its print twin (``budget.report.figures.Drawing.printed``) when it has one.
 
     ``requested`` records every URL WeasyPrint asked for, in order.
     """
@@ -84,7 +85,10 @@ class ReportFetcher(URLFetcher):
         if name is None or name not in self.files:
             raise URLFetchingError(f"refused: {url} is not a file of the report")
         content_type = MIME_TYPES.get(Path(name).suffix, "application/octet-stream")
-        return URLFetcherResponse(url, self.files[name], {"Content-Type": content_type})
+        data = self.files[name]
+        # a figure's print twin (text as text, set with the bundled font) when it has one
+        return URLFetcherResponse(url, getattr(data, "printed", data),
+                                  {"Content-Type": content_type})
 
 
 def pdf(html: str, files: Mapping[str, bytes], fetcher: ReportFetcher | None = None) -> bytes:
