@@ -89,3 +89,14 @@ def test_pdf_is_drawn_from_the_twin_with_the_bundled_font(results):
     assert "position error [m]" in text and "time [min]" in text     # figure labels as text
     css = files["report.css"].decode()
     assert re.search(r'font-family: "DejaVu Sans"; src: url\("fonts/DejaVuSans.ttf"\)', css)
+
+
+def test_figures_drawn_on_every_core_are_those_drawn_one_by_one(results, monkeypatch):
+    from budget.report.document import figure_jobs
+    jobs = figure_jobs(results, {})
+    monkeypatch.setenv("BUDGET_WORKERS", "2")
+    pooled = figures.draw_all(jobs)
+    serial = {name: function(*arguments) for name, (function, *arguments) in jobs.items()}
+    assert list(pooled) == list(serial)
+    for name in serial:
+        assert pooled[name] == serial[name] and pooled[name].printed == serial[name].printed, name

@@ -25,7 +25,7 @@ from budget.report import figures
 from budget.report import format as fmt
 from budget.report.answer import answer
 from budget.report.render import Templates, assets, pdf
-from budget.report.validation import figure_files as validation_figures
+from budget.report.validation import figure_jobs as validation_jobs
 from budget.report.validation import section as validation_section
 from budget.spec.units import DEG_PER_HOUR, STANDARD_GRAVITY
 
@@ -71,29 +71,34 @@ def _budget_section(index: int, budget: Mapping, results: Mapping, verdicts: Seq
     }
 
 
-def figure_files(results: Mapping, first_page: Mapping) -> dict[str, bytes]:
-    """Every figure of the report as SVG bytes, by report file name."""
-    files = {
-        "figures/overview.svg": figures.overview(results),
-        "figures/horizontal.svg": figures.horizontal(results),
-        "figures/vertical-velocity.svg": figures.vertical_and_velocity(results),
-        "figures/attitude.svg": figures.attitude(results),
-        "figures/shares.svg": figures.shares_over_time(results["share_history"]),
-        "figures/trajectory.svg": figures.trajectory(results["trajectory"]),
+def figure_jobs(results: Mapping, first_page: Mapping) -> dict[str, tuple]:
+    """Every figure of the report: file name -> (figure function, its arguments...)."""
+    jobs = {
+        "figures/overview.svg": (figures.overview, results),
+        "figures/horizontal.svg": (figures.horizontal, results),
+        "figures/vertical-velocity.svg": (figures.vertical_and_velocity, results),
+        "figures/attitude.svg": (figures.attitude, results),
+        "figures/shares.svg": (figures.shares_over_time, results["share_history"]),
+        "figures/trajectory.svg": (figures.trajectory, results["trajectory"]),
     }
     if "outages" in results:
-        files["figures/outages.svg"] = figures.outages(results)
+        jobs["figures/outages.svg"] = (figures.outages, results)
     for index, budget in enumerate(results["budgets"]):
-        files[f"figures/budget-{index}.svg"] = figures.pareto(budget)
+        jobs[f"figures/budget-{index}.svg"] = (figures.pareto, budget)
     if first_page:
-        files["figures/contributors.svg"] = figures.contributors(first_page["bars"],
-                                                                 first_page["basis_short"])
-    return files
+        jobs["figures/contributors.svg"] = (figures.contributors, first_page["bars"],
+                                            first_page["basis_short"])
+    return jobs
+
+
+def figure_files(results: Mapping, first_page: Mapping) -> dict[str, bytes]:
+    """Every figure of the report as SVG bytes, by report file name."""
+    return figures.draw_all(figure_jobs(results, first_page))
 
 
 def allan_sections(spec) -> list[dict]:
     """The Allan-deviation fits behind the IMU's terms (``allan`` in the IMU file or spec):
-    figure file name and caption of each; the figures themselves come from allan_figures."""
+    figure file name and caption of each; the figures themselves come from allan_jobs."""
     sections = []
     for index, (path, fit) in enumerate(spec.imu.allan):
         duration = fit.get("duration_s")
@@ -108,8 +113,8 @@ def allan_sections(spec) -> list[dict]:
     return sections
 
 
-def allan_figures(spec) -> dict[str, bytes]:
-    return {f"figures/allan-{index}.svg": figures.allan_deviation(fit)
+def allan_jobs(spec) -> dict[str, tuple]:
+    return {f"figures/allan-{index}.svg": (figures.allan_deviation, fit)
             for index, (_, fit) in enumerate(spec.imu.allan)}
 
 
@@ -260,13 +265,15 @@ def render(analysis, templates: Templates, generated: str, with_pdf: bool = True
     """
     files = dict(assets(templates))
     results = None
+    jobs = {}
     if validation is not None:
         results = validation.results
-        files.update(validation_figures(results, validation.sample.kept))
+        jobs.update(validation_jobs(results, validation.sample.kept))
         files["validation.json"] = validation_json_bytes(validation)
     page = context(analysis, generated, results)
-    files.update(figure_files(analysis.results, page["answer"]))
-    files.update(allan_figures(analysis.spec))
+    jobs.update(figure_jobs(analysis.results, page["answer"]))
+    jobs.update(allan_jobs(analysis.spec))
+    files.update(figures.draw_all(jobs))
     html = templates.render("report.html.j2", page)
     files["index.html"] = html.encode("utf-8")
     files["results.json"] = results_json_bytes(analysis.results)

@@ -18,6 +18,7 @@ matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
+from budget.parallel import ordered_map  # noqa: E402
 from budget.report import twin_svg  # noqa: E402
 from budget.spec.units import DEG  # noqa: E402
 
@@ -53,6 +54,19 @@ OVERVIEW_HEIGHT = (3.6, 2.8, 2.4)
 """Height [in] of a row of the first page's error-growth figure: one panel, two, three."""
 MAX_BARS = 12
 MAX_BANDS = 7
+
+
+# --- drawing many figures ----------------------------------------------------------------------
+
+def _drawn(job: tuple) -> Drawing:
+    function, *arguments = job
+    return function(*arguments)
+
+
+def draw_all(jobs: Mapping[str, tuple]) -> dict[str, Drawing]:
+    """Every figure of ``jobs`` (file name -> (figure function, its arguments...)), drawn on
+    every core (``budget.parallel``); the same bytes, in the same order, as drawn one by one."""
+    return dict(zip(jobs, ordered_map(_drawn, jobs.values())))
 
 
 # --- scales ---------------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """The report's validation section: the linear budget against the nonlinear Monte Carlo.
 
-``section`` formats what templates/validation.html.j2 shows; ``figure_files`` draws its two
+``section`` formats what templates/validation.html.j2 shows; ``figure_jobs`` names its two
 figures: the sample sigma over the linear sigma with the chi-square band, and a few runs'
 horizontal errors beside the linear sigma.
 """
@@ -39,9 +39,11 @@ def section(results: Mapping) -> dict:
             "command": f"budget validate --runs {results['runs']} --seed {results['seed']}"}
 
 
-def figure_files(results: Mapping, kept: np.ndarray) -> dict[str, bytes]:
-    """The section's figures by report file name; kept (T, K, 9) the kept runs' outputs."""
-    return {"figures/validation.svg": figures.validation_ratios(results),
-            "figures/validation-runs.svg": figures.sample_runs(
-                list(results["times_s"]), np.asarray(kept)[:, :, :2].tolist(),
+def figure_jobs(results: Mapping, kept: np.ndarray) -> dict[str, tuple]:
+    """The section's figures, file name -> (figure function, its arguments...); kept (T, K, 9)
+    the kept runs' outputs."""
+    return {"figures/validation.svg": (figures.validation_ratios, results),
+            "figures/validation-runs.svg": (
+                figures.sample_runs, list(results["times_s"]), np.asarray(kept)[:, :, :2].tolist(),
                 {key: results["channels"][key]["linear"] for key in ("north_m", "east_m")})}
+
