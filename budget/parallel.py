@@ -9,8 +9,11 @@ here as a ``BudgetError`` with the same one-line message (the first in input ord
 
 from __future__ import annotations
 
+import gc
+import importlib
 import multiprocessing
 import os
+import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from functools import partial
@@ -36,6 +39,12 @@ def workers(count: int) -> int:
     return max(1, min(available, count))
 
 
+def _fork_context():
+    """Fork where there is one (workers start at once, with what is imported); else None."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork") if "fork" in methods else None
+
+
 def _guarded(function: Callable, item):
     """function(item), or the message of the BudgetError it raised (exceptions with their
     own constructor do not always survive the trip between processes)."""
@@ -52,11 +61,81 @@ def ordered_map(function: Callable, items: Iterable) -> list:
     count = workers(len(items))
     if count <= 1:
         return [function(item) for item in items]
-    methods = multiprocessing.get_all_start_methods()
-    context = multiprocessing.get_context("fork" if "fork" in methods else None)
-    with ProcessPoolExecutor(count, mp_context=context) as pool:
+    with ProcessPoolExecutor(count, mp_context=_fork_context()) as pool:
         outcomes = list(pool.map(partial(_guarded, function), items))
     for fine, value in outcomes:
         if not fine:
             raise BudgetError(value)
     return [value for _, value in outcomes]
+
+
+
+
+def _resolve(target: str) -> Callable:
+    """``"package.module:function"`` -> the function, the module imported here."""
+    module, _, name = target.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def _serve(connection, modules: tuple[str, ...]) -> None:
+    """The helper process: import ``modules``, then run the one call it is sent, if any."""
+    gc.disable()         # imports make no garbage worth a collection, only objects that live
+    for module in modules:                                   # as long as the process: these
+        importlib.import_module(module)                      # are moved out of the collector's
+    gc.freeze()                                              # view before it starts again
+    gc.enable()
+    try:
+        target, args = connection.recv()
+    except EOFError:                     # the caller finished (or failed) without calling
+        return
+    try:
+        outcome = ("value", _resolve(target)(*args))
+    except BudgetError as error:
+        outcome = ("budget", str(error))
+    except Exception:  # noqa: BLE001 - a bug: its traceback goes to the caller
+        outcome = ("bug", traceback.format_exc())
+    connection.send(outcome)
+
+
+class Helper:
+    """One process, started now, that imports ``modules`` while this one goes on (say, with
+    an analysis), and then runs ``call("module:function", *args)``: the function named by its
+    module, so that this process need not import it. Without ``fork`` (or with
+    ``BUDGET_WORKERS=1``) the call runs here, the same call with the same result.
+
+    Use as a context manager: the process ends with the block, at once if the block failed.
+    """
+
+    def __init__(self, modules: Iterable[str]):
+        self.process = None
+        context = _fork_context()
+        if context is not None and workers(2) > 1:
+            self.connection, theirs = context.Pipe()
+            self.process = context.Process(target=_serve, args=(theirs, tuple(modules)))
+            self.process.start()         # not a daemon: it may start a pool of its own
+            theirs.close()
+
+    def call(self, target: str, *args):
+        """``function(*args)`` in the helper (arguments and result picklable). A BudgetError
+        there is raised here with its one-line message; any other exception as a
+        RuntimeError carrying the helper's traceback."""
+        if self.process is None:
+            return _resolve(target)(*args)
+        self.connection.send((target, args))
+        kind, value = self.connection.recv()
+        if kind == "budget":
+            raise BudgetError(value)
+        if kind == "bug":
+            raise RuntimeError(f"in the helper process:\n{value}")
+        return value
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, error, trace):
+        if self.process is not None:
+            self.connection.close()
+            if kind is not None:
+                self.process.terminate()
+            self.process.join()
+        return False

@@ -6,6 +6,7 @@ file: what a user's process really loaded, not what a static reading of the impo
 """
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -39,12 +40,16 @@ with open(sys.argv[1], "w") as out:
 """
 
 
-def loaded(tmp_path: Path, *argv: str) -> tuple[int, set[str]]:
-    """Exit code of ``budget ARGV`` and the top-level and dotted module names it loaded."""
+def loaded(tmp_path: Path, *argv: str, workers: str | None = None) -> tuple[int, set[str]]:
+    """Exit code of ``budget ARGV`` and the top-level and dotted module names it loaded
+    (``workers``: BUDGET_WORKERS for the run)."""
     (tmp_path / SPEC).write_text(MINUTE)
     record = tmp_path / "modules.json"
+    env = dict(os.environ)
+    if workers is not None:
+        env["BUDGET_WORKERS"] = workers
     subprocess.run([sys.executable, "-c", PROBE, str(record), *argv], cwd=tmp_path,
-                   capture_output=True, check=True)
+                   capture_output=True, check=True, env=env)
     data = json.loads(record.read_text())
     return data["code"], set(data["modules"])
 
@@ -68,7 +73,17 @@ def test_help_loads_no_numpy(tmp_path):
 
 
 def test_report_does_load_what_it_draws_with(tmp_path):
-    """The probe sees imports at all: the command that draws loads matplotlib and WeasyPrint."""
-    code, modules = loaded(tmp_path, "report", SPEC, "-o", "out", "--no-pdf")
+    """The probe sees imports at all: the command that draws, run in one process, loads
+    matplotlib and WeasyPrint."""
+    code, modules = loaded(tmp_path, "report", SPEC, "-o", "out", "--no-pdf", workers="1")
     assert code == 0
-    assert {"matplotlib", "jinja2"} <= modules
+    assert {"matplotlib", "jinja2", "weasyprint"} <= modules
+
+
+def test_report_draws_in_its_helper_process(tmp_path):
+    """With two cores the report's drawing and PDF libraries are loaded by the helper process
+    (while this one runs the analysis), never by the command's own process."""
+    code, modules = loaded(tmp_path, "report", SPEC, "-o", "out", workers="2")
+    assert code == 0 and (tmp_path / "out" / "report.pdf").is_file()
+    assert "budget.engine.covariance" in modules
+    assert not [m for m in DRAWING if m in modules]

@@ -77,3 +77,54 @@ def test_compare_in_parallel_gives_the_serial_candidates(monkeypatch):
     assert [c.label for c in parallel] == [c.label for c in serial]
     assert [results_json_bytes(c.analysis.results) for c in parallel] == \
         [results_json_bytes(c.analysis.results) for c in serial]
+
+
+# --- the helper process ---------------------------------------------------------------------
+
+def _loaded(name: str) -> tuple[bool, int]:
+    import os
+    import sys
+    return name in sys.modules, os.getpid()
+
+
+def _fail_on_input(kind: str):
+    if kind == "spec":
+        raise SpecError("spec.toml", "mission.duration", "expected a duration, found soon")
+    raise ZeroDivisionError("a bug")
+
+
+def test_helper_imports_its_modules_and_runs_the_call_in_its_own_process(monkeypatch):
+    import os
+    import sys
+
+    from budget.parallel import Helper
+    monkeypatch.setenv(WORKERS_VARIABLE, "2")
+    assert "xml.dom.minidom" not in sys.modules
+    with Helper(["xml.dom.minidom"]) as helper:
+        imported, pid = helper.call("test_parallel:_loaded", "xml.dom.minidom")
+    assert imported and pid != os.getpid() and "xml.dom.minidom" not in sys.modules
+    monkeypatch.setenv(WORKERS_VARIABLE, "1")      # one process: the same call, here
+    with Helper(["xml.dom.minidom"]) as helper:
+        assert helper.call("test_parallel:_loaded", "json") == (True, os.getpid())
+
+
+def test_helper_errors_come_back_as_they_would_here(monkeypatch):
+    from budget.parallel import Helper
+    monkeypatch.setenv(WORKERS_VARIABLE, "2")
+    with Helper([]) as helper:
+        with pytest.raises(BudgetError) as error:
+            helper.call("test_parallel:_fail_on_input", "spec")
+    assert str(error.value) == "spec.toml: mission.duration: expected a duration, found soon"
+    with Helper([]) as helper:
+        with pytest.raises(RuntimeError, match="ZeroDivisionError: a bug"):
+            helper.call("test_parallel:_fail_on_input", "bug")
+
+
+def test_a_failed_block_ends_the_helper_at_once(monkeypatch):
+    from budget.parallel import Helper
+    monkeypatch.setenv(WORKERS_VARIABLE, "2")
+    with pytest.raises(BudgetError):
+        with Helper(["time"]) as helper:
+            process = helper.process
+            raise BudgetError("bad input before the call")
+    assert process is not None and not process.is_alive()

@@ -282,3 +282,15 @@ def render(analysis, templates: Templates, generated: str, with_pdf: bool = True
     return files
 
 
+
+
+def render_report(analysis, templates_folder: str | None, with_pdf: bool,
+                  validation=None) -> dict[str, bytes]:
+    """:func:`render` with the templates of ``templates_folder`` (``--templates``) before the
+    built-in ones, stamped now: what ``budget report`` writes, made where it is called (the
+    command calls it in a helper process that imported the drawing and PDF libraries while
+    the analysis ran). Plain bytes: the figures' print twins have served the PDF, and the
+    caller need not import the figures to take the files."""
+    files = render(analysis, Templates(templates_folder), generated_line(), with_pdf=with_pdf,
+                   validation=validation)
+    return {name: bytes(data) for name, data in files.items()}
