@@ -1,47 +1,122 @@
-"""Time a full report (analysis, figures, HTML, PDF, folder) of an example spec.
+"""What ``budget report`` takes: whole processes against the goal, and where the time goes.
 
-Usage: python benchmarks/bench_report.py [SPEC]   (default specs/transport-nav-grade.toml)
+Usage: python benchmarks/bench_report.py [RUNS] [SPEC ...]
+(default 5 runs of specs/transport-nav-grade.toml and specs/uav-selection.toml)
+
+First, as whole processes (imports included), the median wall time of
+``budget report SPEC -o DIR`` for each spec, once as the command runs (the helper process and
+the figures on every core) and once with ``BUDGET_WORKERS=1`` (everything in one process, one
+figure after the other). The runs are interleaved (A B A B ...), so a machine whose speed
+drifts slows every row alike, and the ratio in the last column is taken run by run. The
+navigation-grade example's row is held against its goal, 4 s on two cores.
+
+Then, in this process with imports done, the parts of one report of the first spec: analysis,
+figures and HTML, PDF, writing the folder.
 """
 
 from __future__ import annotations
 
+import os
+import platform
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from threadpoolctl import threadpool_limits
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_SPECS = ("specs/transport-nav-grade.toml", "specs/uav-selection.toml")
+GOAL = ("specs/transport-nav-grade.toml", 4.0)
+"""The spec whose whole-process report has a goal, and the goal [s]."""
 
-from budget.engine.analysis import analyse
-from budget.report import document as report
-from budget.report.folder import write_folder
-from budget.report.render import Templates
-from budget.spec.loader import load_spec
 
-DEFAULT = Path(__file__).resolve().parent.parent / "specs" / "transport-nav-grade.toml"
+def machine() -> str:
+    model = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (f"{os.cpu_count()} cores ({model}), Python {platform.python_version()}, "
+            f"load average {load:.1f} at the start")
+
+
+def wall(spec: str, folder: Path, workers: str | None) -> float:
+    """Wall time [s] of one ``budget report SPEC -o FOLDER`` process."""
+    env = dict(os.environ)
+    env.pop("BUDGET_WORKERS", None)
+    if workers is not None:
+        env["BUDGET_WORKERS"] = workers
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "budget", "report", spec, "-o", str(folder)], cwd=ROOT,
+                   env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
+    return time.perf_counter() - start
+
+
+def whole_processes(specs: list[str], runs: int) -> None:
+    rows = [(spec, label, workers) for spec in specs
+            for label, workers in (("as it runs", None), ("one process", "1"))]
+    times = {row: [] for row in rows}
+    with tempfile.TemporaryDirectory() as scratch:
+        for spec, _, workers in rows:
+            wall(spec, Path(scratch) / "warm", workers)          # file cache, bytecode
+        for _ in range(runs):
+            for row in rows:
+                times[row].append(wall(row[0], Path(scratch) / "report", row[2]))
+    print(f"\nbudget report SPEC -o DIR, whole process, median of {runs} interleaved runs")
+    print(f"{'spec':38s} {'how':12s} {'wall [s]':>9s} {'min [s]':>8s} {'vs one process':>15s}")
+    for spec, label, workers in rows:
+        measured = times[(spec, label, workers)]
+        single = times[(spec, "one process", "1")]
+        ratio = statistics.median(a / b for a, b in zip(measured, single))
+        print(f"{Path(spec).name:38s} {label:12s} {statistics.median(measured):9.2f} "
+              f"{min(measured):8.2f} {ratio:14.2f}x")
+    spec, goal = GOAL
+    if (spec, "as it runs", None) in times:
+        seconds = statistics.median(times[(spec, "as it runs", None)])
+        print(f"goal: {Path(spec).name} < {goal:g} s: {seconds:.2f} s, {seconds / goal:.2f} of "
+              f"the goal, {'met' if seconds < goal else 'NOT met'}")
+
+
+def parts(spec_path: Path) -> None:
+    """The parts of one report in this process, imports done first."""
+    from threadpoolctl import threadpool_limits
+
+    from budget.engine.analysis import analyse
+    from budget.report import document as report
+    from budget.report.folder import write_folder
+    from budget.report.render import Templates, pdf
+    from budget.spec.loader import load_spec
+
+    with threadpool_limits(limits=1, user_api="blas"):   # as the command line runs it
+        marks = [("start", time.perf_counter())]
+        analysis = analyse(load_spec(spec_path))
+        marks.append(("analysis", time.perf_counter()))
+        files = report.render(analysis, Templates(), report.generated_line(), with_pdf=False)
+        marks.append(("figures + HTML", time.perf_counter()))
+        files["report.pdf"] = pdf(files["index.html"].decode(), files)
+        marks.append(("PDF", time.perf_counter()))
+        with tempfile.TemporaryDirectory() as folder:
+            write_folder(Path(folder) / "report", files)
+        marks.append(("write", time.perf_counter()))
+    print(f"\nparts of one report of {spec_path.name} in this process, imports done")
+    for (_, before), (name, after) in zip(marks, marks[1:]):
+        print(f"{name:>15}: {after - before:6.2f} s")
+    print(f"{'total':>15}: {marks[-1][1] - marks[0][1]:6.2f} s")
 
 
 def main(argv: list[str]) -> int:
-    spec_path = Path(argv[0]) if argv else DEFAULT
-    marks = [("start", time.perf_counter())]
-    spec = load_spec(spec_path)
-    analysis = analyse(spec)
-    marks.append(("analysis", time.perf_counter()))
-    templates = Templates()
-    files = report.render(analysis, templates, report.generated_line(), with_pdf=False)
-    marks.append(("figures + HTML", time.perf_counter()))
-    from budget.report.render import pdf
-    files["report.pdf"] = pdf(files["index.html"].decode(), files)
-    marks.append(("PDF", time.perf_counter()))
-    with tempfile.TemporaryDirectory() as folder:
-        write_folder(Path(folder) / "report", files)
-    marks.append(("write", time.perf_counter()))
-    for (_, before), (name, after) in zip(marks, marks[1:]):
-        print(f"{name:>15}: {after - before:6.2f} s")
-    print(f"{'total':>15}: {marks[-1][1] - marks[0][1]:6.2f} s  ({spec_path.name})")
+    runs = int(argv[0]) if argv and argv[0].isdigit() else 5
+    specs = [a for a in argv if not a.isdigit()] or list(DEFAULT_SPECS)
+    print(machine())
+    whole_processes(specs, runs)
+    parts(ROOT / specs[0])
     return 0
 
 
 if __name__ == "__main__":
-    with threadpool_limits(limits=1, user_api="blas"):   # as the command line runs it
-        sys.exit(main(sys.argv[1:]))
+    sys.exit(main(sys.argv[1:]))
