@@ -17,7 +17,6 @@ figures and HTML, PDF, writing the folder.
 from __future__ import annotations
 
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -25,24 +24,12 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine import machine
+
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SPECS = ("specs/transport-nav-grade.toml", "specs/uav-selection.toml")
 GOAL = ("specs/transport-nav-grade.toml", 4.0)
 """The spec whose whole-process report has a goal, and the goal [s]."""
-
-
-def machine() -> str:
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{os.cpu_count()} cores ({model}), Python {platform.python_version()}, "
-            f"load average {load:.1f} at the start")
 
 
 def wall(spec: str, folder: Path, workers: str | None) -> float:

@@ -15,7 +15,6 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # small matrices: threads only contend
 
-import platform  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -23,6 +22,7 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from machine import machine  # noqa: E402
 from shapes import BENCHMARK, SHAPES  # noqa: E402
 
 from budget.engine.analysis import analyse, propagate_model, time_grids  # noqa: E402
@@ -33,21 +33,6 @@ REPEATS = 3
 ANALYSE_GOAL = 1.0           # [s] every shape
 SPREAD_GOAL = 1.5            # slowest shape over straight cruise [-]
 PROCESS_GOALS = {"run": 1.5, "report": 4.0, "check": 5.0}   # [s]
-
-
-def machine() -> str:
-    """nproc, CPU model, Python version and the load when measured."""
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{os.cpu_count()} cores ({model}), Python {platform.python_version()}, "
-            f"load average {load:.1f} at the start")
 
 
 def median_time(function, repeats: int = REPEATS) -> float:
