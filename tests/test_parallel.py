@@ -93,18 +93,19 @@ def _fail_on_input(kind: str):
     raise ZeroDivisionError("a bug")
 
 
-def test_helper_imports_its_modules_and_runs_the_call_in_its_own_process(monkeypatch):
+def test_helper_imports_its_modules_and_runs_the_call_in_its_own_process(monkeypatch, tmp_path):
     import os
     import sys
 
     from budget.parallel import Helper
+    (tmp_path / "helper_probe.py").write_text("LOADED = True\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.setenv(WORKERS_VARIABLE, "2")
-    assert "xml.dom.minidom" not in sys.modules
-    with Helper(["xml.dom.minidom"]) as helper:
-        imported, pid = helper.call("test_parallel:_loaded", "xml.dom.minidom")
-    assert imported and pid != os.getpid() and "xml.dom.minidom" not in sys.modules
+    with Helper(["helper_probe"]) as helper:
+        imported, pid = helper.call("test_parallel:_loaded", "helper_probe")
+    assert imported and pid != os.getpid() and "helper_probe" not in sys.modules
     monkeypatch.setenv(WORKERS_VARIABLE, "1")      # one process: the same call, here
-    with Helper(["xml.dom.minidom"]) as helper:
+    with Helper(["json"]) as helper:
         assert helper.call("test_parallel:_loaded", "json") == (True, os.getpid())
 
 
