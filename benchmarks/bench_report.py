@@ -1,7 +1,8 @@
 """What ``budget report`` takes: whole processes against the goal, and where the time goes.
 
 Usage: python benchmarks/bench_report.py [RUNS] [SPEC ...]
-(default 5 runs of specs/transport-nav-grade.toml and specs/uav-selection.toml)
+(default 5 runs of specs/transport-nav-grade.toml, specs/uav-selection.toml and the 4 h
+benchmark mission of shapes.py on its 1 s grid: 14 401 outputs a line in every time plot)
 
 First, as whole processes (imports included), the median wall time of
 ``budget report SPEC -o DIR`` for each spec, once as the command runs (the helper process and
@@ -25,6 +26,7 @@ import time
 from pathlib import Path
 
 from machine import machine
+from shapes import BENCHMARK
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SPECS = ("specs/transport-nav-grade.toml", "specs/uav-selection.toml")
@@ -98,9 +100,14 @@ def parts(spec_path: Path) -> None:
 
 def main(argv: list[str]) -> int:
     runs = int(argv[0]) if argv and argv[0].isdigit() else 5
-    specs = [a for a in argv if not a.isdigit()] or list(DEFAULT_SPECS)
+    specs = [a for a in argv if not a.isdigit()]
     print(machine())
-    whole_processes(specs, runs)
+    with tempfile.TemporaryDirectory() as scratch:
+        if not specs:
+            mission = Path(scratch) / "benchmark-mission-4h-1s.toml"
+            mission.write_text(BENCHMARK)
+            specs = [*DEFAULT_SPECS, str(mission)]
+        whole_processes(specs, runs)
     parts(ROOT / specs[0])
     return 0
 
