@@ -16,7 +16,6 @@ import os
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
-from functools import partial
 
 from budget.errors import BudgetError
 
@@ -57,18 +56,33 @@ def _guarded(function: Callable, item):
 def ordered_map(function: Callable, items: Iterable) -> list:
     """[function(item) for item in items], on every core; ``function`` must be picklable (a
     module-level function or a partial of one) and so must the items and results."""
-    items = list(items)
-    count = workers(len(items))
-    if count <= 1:
-        return [function(item) for item in items]
-    with ProcessPoolExecutor(count, mp_context=_fork_context()) as pool:
-        outcomes = list(pool.map(partial(_guarded, function), items))
-    for fine, value in outcomes:
-        if not fine:
-            raise BudgetError(value)
-    return [value for _, value in outcomes]
+    return StartedMap(function, items).result()
 
 
+class StartedMap:
+    """:func:`ordered_map` begun now: the workers start at once and ``result()`` waits for the
+    list, so that this process can do other work (import a library, say) meanwhile. With one
+    worker the items are mapped here, in ``result()``."""
+
+    def __init__(self, function: Callable, items: Iterable):
+        self.function, self.items = function, list(items)
+        count = workers(len(self.items))
+        self.pool = self.futures = None
+        if count > 1:
+            self.pool = ProcessPoolExecutor(count, mp_context=_fork_context())
+            self.futures = [self.pool.submit(_guarded, function, item) for item in self.items]
+
+    def result(self) -> list:
+        if self.pool is None:
+            return [self.function(item) for item in self.items]
+        try:
+            outcomes = [future.result() for future in self.futures]
+        finally:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+        for fine, value in outcomes:
+            if not fine:
+                raise BudgetError(value)
+        return [value for _, value in outcomes]
 
 
 def _resolve(target: str) -> Callable:

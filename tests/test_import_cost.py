@@ -74,10 +74,12 @@ def test_help_loads_no_numpy(tmp_path):
 
 def test_report_does_load_what_it_draws_with(tmp_path):
     """The probe sees imports at all: the command that draws, run in one process, loads
-    matplotlib and WeasyPrint."""
+    matplotlib and Jinja2 (and WeasyPrint only for a PDF)."""
     code, modules = loaded(tmp_path, "report", SPEC, "-o", "out", "--no-pdf", workers="1")
     assert code == 0
-    assert {"matplotlib", "jinja2", "weasyprint"} <= modules
+    assert {"matplotlib", "jinja2"} <= modules and "weasyprint" not in modules
+    code, modules = loaded(tmp_path, "report", SPEC, "-o", "out", workers="1")
+    assert code == 0 and "weasyprint" in modules
 
 
 def test_report_draws_in_its_helper_process(tmp_path):

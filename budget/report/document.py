@@ -24,7 +24,7 @@ from budget.engine.validation import validation_json_bytes
 from budget.report import figures
 from budget.report import format as fmt
 from budget.report.answer import answer
-from budget.report.render import Templates, assets, pdf
+from budget.report.templates import Templates, assets
 from budget.report.validation import figure_jobs as validation_jobs
 from budget.report.validation import section as validation_section
 from budget.spec.units import DEG_PER_HOUR, STANDARD_GRAVITY
@@ -273,10 +273,15 @@ def render(analysis, templates: Templates, generated: str, with_pdf: bool = True
     page = context(analysis, generated, results)
     jobs.update(figure_jobs(analysis.results, page["answer"]))
     jobs.update(allan_jobs(analysis.spec))
-    files.update(figures.draw_all(jobs))
-    html = templates.render("report.html.j2", page)
-    files["index.html"] = html.encode("utf-8")
-    files["results.json"] = results_json_bytes(analysis.results)
+    drawn = figures.start_drawing(jobs)
+    try:                        # while the figures are drawn: WeasyPrint imported, the HTML
+        if with_pdf:
+            from budget.report.render import pdf
+        html = templates.render("report.html.j2", page)
+        files["index.html"] = html.encode("utf-8")
+        files["results.json"] = results_json_bytes(analysis.results)
+    finally:                    # the drawing's workers end here, whatever happened
+        files.update(drawn())
     if with_pdf:
         files["report.pdf"] = pdf(html, files)
     return files

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import matplotlib
 
@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
-from budget.parallel import ordered_map  # noqa: E402
+from budget.parallel import StartedMap  # noqa: E402
 from budget.report import twin_svg  # noqa: E402
 from budget.spec.units import DEG  # noqa: E402
 
@@ -63,10 +63,17 @@ def _drawn(job: tuple) -> Drawing:
     return function(*arguments)
 
 
+def start_drawing(jobs: Mapping[str, tuple]) -> Callable[[], dict[str, Drawing]]:
+    """Begin drawing every figure of ``jobs`` (file name -> (figure function, its
+    arguments...)) on every core (``budget.parallel``); calling what it returns waits for the
+    figures by file name: the same bytes, in the same order, as drawn one by one."""
+    names, started = list(jobs), StartedMap(_drawn, jobs.values())
+    return lambda: dict(zip(names, started.result()))
+
+
 def draw_all(jobs: Mapping[str, tuple]) -> dict[str, Drawing]:
-    """Every figure of ``jobs`` (file name -> (figure function, its arguments...)), drawn on
-    every core (``budget.parallel``); the same bytes, in the same order, as drawn one by one."""
-    return dict(zip(jobs, ordered_map(_drawn, jobs.values())))
+    """Every figure of ``jobs``, drawn on every core (:func:`start_drawing`)."""
+    return start_drawing(jobs)()
 
 
 # --- scales ---------------------------------------------------------------------------------

@@ -1,8 +1,9 @@
-"""Rendering of the reports in memory: Jinja2 HTML, its local assets, and the WeasyPrint PDF.
+"""The WeasyPrint PDF of a report, drawn in memory from its HTML and its own files.
 
 A report is a mapping of relative file names to bytes (``index.html``, ``report.css``,
 ``figures/*.svg``, ``fonts/*.ttf``). The PDF is drawn from the same HTML with the print rules of
-the CSS, and WeasyPrint may read nothing but these files: every other URL is refused.
+the CSS, and WeasyPrint may read nothing but these files: every other URL is refused. The
+templates and the assets (``budget.report.templates``) are offered here too.
 """
 
 from __future__ import annotations
@@ -10,61 +11,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-import jinja2
-import matplotlib
 import weasyprint
 from weasyprint.urls import URLFetcher, URLFetcherResponse, URLFetchingError
 
-from budget.errors import BudgetError
-from budget.report.folder import template_folders
+from budget.report.templates import FONTS, Templates, assets  # noqa: F401  (the report's API)
 
 BASE_URL = "file:///ins-budget-report/"
 """Base of the report's own files as WeasyPrint sees them; served from memory, never the disk."""
 
-FONTS = ("DejaVuSans.ttf", "DejaVuSans-Bold.ttf")
-"""Fonts embedded in every report, copied from matplotlib's own font folder."""
-
 MIME_TYPES = {".svg": "image/svg+xml", ".css": "text/css", ".ttf": "font/ttf",
               ".png": "image/png", ".html": "text/html"}
-
-
-class Templates:
-    """The report templates: an override folder first, then the built-in ones."""
-
-    def __init__(self, override: str | None = None):
-        self.folders = template_folders(override)
-        self.environment = jinja2.Environment(
-            loader=jinja2.FileSystemLoader([str(f) for f in self.folders]),
-            autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True,
-            lstrip_blocks=True, keep_trailing_newline=True)
-
-    def render(self, name: str, context: Mapping) -> str:
-        """Render a template; a broken template is the user's mistake (BudgetError)."""
-        try:
-            return self.environment.get_template(name).render(context)
-        except jinja2.TemplateSyntaxError as error:
-            raise BudgetError(f"template {error.filename or name}: line {error.lineno}: "
-                              f"{error.message}") from None
-        except jinja2.TemplateError as error:
-            raise BudgetError(f"template {name}: {error}") from None
-
-    def source(self, name: str) -> bytes:
-        """A non-template file (the CSS) as it is, found like a template."""
-        try:
-            text, _, _ = self.environment.loader.get_source(self.environment, name)
-        except jinja2.TemplateNotFound:
-            raise BudgetError(f"template {name}: not found in "
-                              f"{', '.join(str(f) for f in self.folders)}") from None
-        return text.encode("utf-8")
-
-
-def assets(templates: Templates) -> dict[str, bytes]:
-    """The stylesheet and the embedded fonts, by report file name."""
-    fonts = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
-    files = {"report.css": templates.source("report.css")}
-    for name in FONTS:
-        files[f"fonts/{name}"] = (fonts / name).read_bytes()
-    return files
 
 
 class ReportFetcher(URLFetcher):
