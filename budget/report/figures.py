@@ -1,6 +1,7 @@
 """Figures of the reports, drawn from results.json values with matplotlib (Agg, SVG).
 
-Every function takes plain results values and returns SVG bytes. The output is deterministic:
+Every function takes plain results values and returns SVG bytes (a :class:`Drawing`, which
+also carries the text-as-text twin that the PDF is drawn from). The output is deterministic:
 text is drawn as paths, the SVG hash salt is fixed and no date is written, so one spec gives the
 same bytes on every run. Nothing here touches the disk.
 """
@@ -9,7 +10,7 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import matplotlib
 
@@ -23,6 +24,8 @@ from budget.characterise.allan import (  # noqa: E402
     markov_shape,
     model_avar,
 )
+from budget.parallel import StartedMap  # noqa: E402
+from budget.report import twin_svg  # noqa: E402
 from budget.spec.units import DEG  # noqa: E402
 
 EARTH_RADIUS = 6_371_000.0
@@ -57,6 +60,26 @@ OVERVIEW_HEIGHT = (3.6, 2.8, 2.4)
 """Height [in] of a row of the first page's error-growth figure: one panel, two, three."""
 MAX_BARS = 12
 MAX_BANDS = 7
+
+
+# --- drawing many figures ----------------------------------------------------------------------
+
+def _drawn(job: tuple) -> Drawing:
+    function, *arguments = job
+    return function(*arguments)
+
+
+def start_drawing(jobs: Mapping[str, tuple]) -> Callable[[], dict[str, Drawing]]:
+    """Begin drawing every figure of ``jobs`` (file name -> (figure function, its
+    arguments...)) on every core (``budget.parallel``); calling what it returns waits for the
+    figures by file name: the same bytes, in the same order, as drawn one by one."""
+    names, started = list(jobs), StartedMap(_drawn, jobs.values())
+    return lambda: dict(zip(names, started.result()))
+
+
+def draw_all(jobs: Mapping[str, tuple]) -> dict[str, Drawing]:
+    """Every figure of ``jobs``, drawn on every core (:func:`start_drawing`)."""
+    return start_drawing(jobs)()
 
 
 # --- scales ---------------------------------------------------------------------------------
@@ -97,15 +120,26 @@ def _figure(height: float = HEIGHT) -> Figure:
     return figure
 
 
-def _svg(figure: Figure) -> bytes:
-    buffer = io.BytesIO()
+class Drawing(bytes):
+    """A figure's SVG with its text as glyph outlines (what the HTML shows and the report folder
+    holds), carrying ``printed``: the same drawing with its text as text, for the PDF."""
+
+    printed: bytes
+
+
+def _svg(figure: Figure) -> Drawing:
+    """Both SVGs of ``figure`` from one draw (``budget.report.twin_svg``)."""
+    screen, printed = io.BytesIO(), io.BytesIO()
     with matplotlib.rc_context(RC):
-        figure.savefig(buffer, format="svg", metadata={"Date": None})
-    return buffer.getvalue()
+        figure.savefig(screen, format="svg", metadata={"Date": None}, backend=twin_svg.BACKEND,
+                       text_svg=printed)
+    drawing = Drawing(screen.getvalue())
+    drawing.printed = printed.getvalue()
+    return drawing
 
 
-def _draw(draw, height: float = HEIGHT) -> bytes:
-    """Build a figure with ``draw(figure)`` under the product's settings; return SVG bytes."""
+def _draw(draw, height: float = HEIGHT) -> Drawing:
+    """Build a figure with ``draw(figure)`` under the product's settings; return its SVG."""
     with matplotlib.rc_context(RC):
         figure = _figure(height)
         draw(figure)
