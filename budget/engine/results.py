@@ -95,6 +95,8 @@ def _plain(value):
     """JSON-ready copy: arrays to lists, floats to SIGNIFICANT digits, keys kept."""
     if isinstance(value, dict):
         return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray) and value.dtype.kind == "f":
+        return _plain_floats(value)
     if isinstance(value, (list, tuple, np.ndarray)):
         return [_plain(v) for v in (value.tolist() if isinstance(value, np.ndarray) else value)]
     if isinstance(value, (bool, np.bool_)):
@@ -109,11 +111,36 @@ def _plain(value):
     return value
 
 
+def _plain_floats(values: np.ndarray) -> list:
+    """A float array as (nested) lists of floats at SIGNIFICANT digits, None where not finite:
+    the same numbers as ``_plain`` of each element, without its per-element dispatch (a 4 h
+    mission on a 1 s grid has 200 000 of them)."""
+    if values.ndim > 1:
+        return [_plain_floats(row) for row in values]
+    return [float(f"{v:.{SIGNIFICANT}g}") if math.isfinite(v) else None
+            for v in values.tolist()]
+
+
 def json_bytes(content: Mapping) -> bytes:
-    """A results mapping as JSON bytes: sorted keys, SIGNIFICANT digits, the same bytes every run."""
-    text = json.dumps(_plain(content), sort_keys=True, indent=1, allow_nan=False,
-                      ensure_ascii=False)
-    return (text + "\n").encode("utf-8")
+    """A results mapping as JSON bytes: sorted keys, one key per line (indented by one space a
+    level), a list of numbers on one line, SIGNIFICANT digits: the same bytes every run."""
+    return (_json_text(_plain(content), 0) + "\n").encode("utf-8")
+
+
+def _json_text(value, depth: int) -> str:
+    """``value`` (plain: dicts, lists, numbers, strings, None) as JSON text at ``depth``."""
+    if isinstance(value, dict):
+        if not value:
+            return "{}"
+        inner = " " * (depth + 1)
+        items = [f"{inner}{json.dumps(key, ensure_ascii=False)}: {_json_text(value[key], depth + 1)}"
+                 for key in sorted(value)]
+        return "{\n" + ",\n".join(items) + "\n" + " " * depth + "}"
+    if isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value):
+        inner = " " * (depth + 1)
+        items = [inner + _json_text(v, depth + 1) for v in value]
+        return "[\n" + ",\n".join(items) + "\n" + " " * depth + "]"
+    return json.dumps(value, allow_nan=False, ensure_ascii=False)
 
 
 def results_json_bytes(results: Mapping) -> bytes:
