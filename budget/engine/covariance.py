@@ -617,7 +617,7 @@ def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
     work = np.empty_like(current)
     for done, (first, count) in enumerate(_runs(steps)):
         k, dt = int(steps.piece[first]), float(steps.length[first])
-        if count < BATCH:
+        if count < BATCH or steps.reached[first + count - 1] - steps.reached[first] != count - 1:
             phi, phi_t, qd = cache.total_step(k, dt)
             for step in range(first, first + count):
                 np.matmul(phi, current, out=work)
@@ -833,14 +833,18 @@ def _doubled(phi: np.ndarray, unit: np.ndarray, count: int) -> tuple[np.ndarray,
 
 
 def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndarray,
-                      P: np.ndarray, jumps: Jumps, advance: Advance, F_series: FSeries,
-                      G_series: FSeries | None, tolerance: float) -> np.ndarray:
-    """Fill P (T, n, n) at ``times`` [s], P[0] set: marched from piece end to piece end where F
+                      P0: np.ndarray, jumps: Jumps, advance: Advance, F_series: FSeries,
+                      G_series: FSeries | None, tolerance: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """P (T, n, n) at ``times`` [s] from P0: marched from piece end to piece end where F
     varies (the outputs inside such a piece interpolated, ``budget.engine.hermite``), and
-    output to output where it is constant (exact there). Returns the mask (T,) of the
+    output to output where it is constant (exact there). Returns P and the mask (T,) of the
     interpolated outputs: their variances are within the tolerance, but an interpolated P is
     not positive semi-definite by construction (where P is nearly singular, an eigenvalue may
-    go below zero by about the tolerance times its scale)."""
+    go below zero by about the tolerance times its scale).
+
+    The march writes into one buffer: the outputs' rows first (P is a view of them, not a
+    copy), then the piece ends that are no output."""
     from budget.engine import hermite
 
     varying = [k for k, piece in enumerate(pieces) if piece.samples is not None]
@@ -854,13 +858,16 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
         skipped[a:b] = True
     bounds = [t for k, _, _ in inner for t in (pieces[k].start, pieces[k].end)]
     march_times = np.union1d(times[~skipped], bounds)
-    marched = np.empty((len(march_times), *P.shape[1:]))
-    marched[0] = P[0]
+    output = np.minimum(np.searchsorted(times, march_times), len(times) - 1)
+    is_output = times[output] == march_times
+    row = np.where(is_output, output, len(times) + np.cumsum(~is_output) - 1)
+    marched = np.empty((len(times) + int((~is_output).sum()), *np.shape(P0)))
+    marched[0] = P0
+    steps = _steps(pieces, march_times, [t for t, _ in jumps])
+    steps.reached[:] = np.where(steps.reached >= 0, row[steps.reached], -1)
     before: dict = {}
-    _march_total(cache, _steps(pieces, march_times, [t for t, _ in jumps]), marched, jumps,
-                 advance, before)
-    kept = np.flatnonzero(~skipped)
-    P[kept] = marched[np.searchsorted(march_times, times[kept])]
+    _march_total(cache, steps, marched, jumps, advance, before)
+    P = marched[:len(times)]
     noise = cache.noise
     weights = hermite.end_weights(_SAMPLES)
     by_count: dict[int, list] = {}
@@ -870,8 +877,8 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
         for first in range(0, len(group), INTERPOLATION_CHUNK):
             chunk = group[first:first + INTERPOLATION_CHUNK]
             chosen = [pieces[k] for k, _, _ in chunk]
-            at_start = np.searchsorted(march_times, [p.start for p in chosen])
-            at_end = np.searchsorted(march_times, [p.end for p in chosen])
+            at_start = row[np.searchsorted(march_times, [p.start for p in chosen])]
+            at_end = row[np.searchsorted(march_times, [p.end for p in chosen])]
             P_start = marched[at_start]
             P_end = np.array([before.get(int(i), marched[i]) for i in at_end])
             A, M = _derivative_data(chosen, weights, noise, cache.Qc)
@@ -888,7 +895,7 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
                     P[a:b] = _interpolate_piece(pieces[k], P_start[j], P_end[j], times[a:b],
                                                 weights, noise, cache, F_series, G_series,
                                                 tolerance)
-    return skipped
+    return P, skipped
 
 
 INTERPOLATION_CHUNK = 256
@@ -1058,11 +1065,9 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
     inputs = np.flatnonzero(np.any(source_qc > 0, axis=0) | (np.diag(Qc) > 0))
     cache = _StepCache(pieces, G, Qc, inputs)
 
-    P = np.empty((len(times), *P0.shape))
-    P[0] = np.array(P0, dtype=float)
     whole = _whole_steps(cache, pieces, inputs)
-    interpolated = fill_interpolated(cache, pieces, times, P, jumps, advance, F_series,
-                                     G_series, tolerance)
+    P, interpolated = fill_interpolated(cache, pieces, times, np.array(P0, dtype=float), jumps,
+                                        advance, F_series, G_series, tolerance)
 
     weights = source_qc[:, inputs]
     source_p0 = np.asarray(source_p0, dtype=float)
