@@ -889,7 +889,7 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
             fractions = (at - starts) / (np.array([[p.end] for p in chosen]) - starts)
             values, error = hermite.interpolate(ends[0], ends[1], fractions)
             for j, (k, a, b) in enumerate(chunk):
-                if error[j].max() <= tolerance or b - a < 2:
+                if error[j].max() <= tolerance:
                     P[a:b] = values[j]
                 else:
                     P[a:b] = _interpolate_piece(pieces[k], P_start[j], P_end[j], times[a:b],
@@ -897,6 +897,9 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
                                                 tolerance)
     return P, skipped
 
+
+MAX_HALVINGS = 12
+"""Most halvings of a piece whose interpolation error estimate exceeds the tolerance [-]."""
 
 INTERPOLATION_CHUNK = 256
 """Pieces whose outputs are interpolated together (bounds the memory of their derivatives)."""
@@ -934,7 +937,7 @@ def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
     ends = [hermite.derivatives(P_x, A[:, e, 0], M[:, e, 0])
             for e, P_x in enumerate((P_start, P_end))]
     values, error = hermite.interpolate(ends[0], ends[1], (at - piece.start) / h)
-    if error.max() <= tolerance or depth >= 12 or len(at) < 2:
+    if error.max() <= tolerance or depth >= MAX_HALVINGS:
         return values
     middle = 0.5 * (piece.start + piece.end)
     halves = []
