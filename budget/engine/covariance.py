@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm, matrix_balance
 
+from budget.engine.piece_steps import noises_of, piece_steps
 from budget.progress import Advance
 
 FSeries = Callable[[np.ndarray], np.ndarray]
@@ -169,60 +170,20 @@ def van_loan(F: np.ndarray, noise: np.ndarray, dt: float) -> tuple[np.ndarray, n
     return phi / ratio, qd.reshape(noise.shape)
 
 
-_LEGENDRE = np.polynomial.legendre.leggauss(8)
-"""Gauss-Legendre nodes and weights on [-1, 1] for ``column_noises`` (error ~ 1/16! at unit
-norm of F s)."""
-
-TAYLOR_DEGREE = 18
-"""Degree of the Taylor polynomial of ``exponentials`` (remainder below 1/19! ~ 8e-18 at unit
-1-norm)."""
-
-
-def exponentials(A: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """expm(A s) for every s of ``nodes`` (N,) at once, when the 1-norm of A s is at most 1.
-
-    The Taylor polynomial of degree TAYLOR_DEGREE: the powers A^p/p! once, then one weighted
-    sum per node. Every term is at most 1 in norm, so nothing cancels. Returns (N, n, n).
-    """
-    terms = np.empty((TAYLOR_DEGREE + 1, *A.shape))
-    terms[0] = np.eye(len(A))
-    for p in range(1, TAYLOR_DEGREE + 1):
-        terms[p] = terms[p - 1] @ A / p
-    weights = np.asarray(nodes, dtype=float)[:, None] ** np.arange(TAYLOR_DEGREE + 1)
-    return np.tensordot(weights, terms, 1)
-
-
 def column_noises(F: np.ndarray, columns: np.ndarray, dt: float
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Transition and the discrete noise of each rank-one input, by quadrature.
 
     Qd_j = int_0^dt expm(F s) L_j L_j' expm(F s)' ds for the columns L_j (k, n), the same
-    integral as the Van Loan step of the noise L_j L_j', computed for all j from the
-    exponentials of F at the Gauss-Legendre nodes (instead of k exponentials of size 2n). F is
-    balanced first, and the step is split into sub-intervals of unit 1-norm of F s, over which
-    eight nodes are exact to rounding and one Taylor polynomial gives every exponential
-    (``exponentials``); the sub-intervals are chained by the recursion
-    Q <- Phi Q Phi' + Q_part.
+    integral as the Van Loan step of the noise L_j L_j', from the exponentials of the
+    balanced F at Gauss-Legendre nodes (instead of k exponentials of size 2n): one piece of
+    ``budget.engine.piece_steps``.
 
     Returns Phi (n, n) and Qd (k, n, n).
     """
-    _, (scale, _) = matrix_balance(F, permute=False, separate=True)
-    ratio = scale[None, :] / scale[:, None]
-    balanced = F * ratio
-    parts = max(1, int(np.ceil(np.abs(balanced).sum(axis=0).max() * dt)))
-    h = dt / parts
-    x, w = _LEGENDRE
-    nodes = np.concatenate([0.5 * h * (x + 1.0), [h]])
-    exp = exponentials(balanced, nodes)
-    response = exp[:-1] @ (columns / scale).T                   # (K, n, k)
-    weighted = np.transpose(response * np.sqrt(0.5 * h * w)[:, None, None], (2, 1, 0))
-    part = weighted @ np.swapaxes(weighted, 1, 2)               # (k, n, n)
-    step, qd = exp[-1], part
-    for _ in range(parts - 1):
-        qd = step @ qd @ step.T + part
-    phi = np.linalg.matrix_power(step, parts)
-    qd = 0.5 * (qd + np.swapaxes(qd, -1, -2)) * np.outer(scale, scale)
-    return phi / ratio, qd
+    step = piece_steps(np.asarray(F, dtype=float)[None], np.asarray(columns, dtype=float)[None],
+                       np.array([float(dt)]))[0]
+    return step.phi, step.unit_noises()
 
 
 def unit_noises(G: np.ndarray, inputs: np.ndarray) -> np.ndarray:
@@ -655,8 +616,6 @@ def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
 def _whole_steps(cache: _StepCache, pieces: Sequence[Piece], inputs: np.ndarray) -> dict:
     """The steps over each whole piece whose F varies, all at once (``piece_steps``), by
     piece index; each also enters the cache as the total step of its length."""
-    from budget.engine.piece_steps import piece_steps
-
     varying = [k for k, piece in enumerate(pieces) if piece.samples is not None]
     if not varying:
         return {}
@@ -741,16 +700,14 @@ def _march_sources(cache: _StepCache, steps: _Steps, stack: np.ndarray, source_P
                 M = M @ whole[key].phi
             else:
                 phi, noise = cache.unit_step(*key)
-                if len(interval) == 1 and not np.any(steps.jump[step] >= 0):
+                if len(interval) == 1 and steps.jump[step] < 0:
                     M, unit = phi, noise
                     continue
                 if len(noise):
                     unit += sandwich(M, noise)
                 M = M @ phi
         if carried:
-            responses = np.concatenate(carried)
-            columns = np.ascontiguousarray(np.transpose(responses, (2, 1, 0)))  # (k, n, c)
-            unit += columns @ np.swapaxes(columns, 1, 2)
+            unit += noises_of(np.concatenate(carried))
         noise = weights @ unit.reshape(len(unit), n * n)
         stack = sandwich(M, stack) + noise.reshape(stack.shape)
         store(int(steps.reached[end]), stack)
@@ -911,7 +868,8 @@ def _derivative_data(pieces: Sequence[Piece], weights: np.ndarray, noise: np.nda
     quartics through its samples: (3, 2, K, n, n) each, indexed (d, end, piece). ``noise`` is
     G Qc G' of the model's G, for pieces without their own G."""
     h = np.array([p.end - p.start for p in pieces])[None, None, :, None, None]
-    samples = np.array([p.samples for p in pieces])                       # (K, 5, n, n)
+    samples = np.array([p.F[None].repeat(len(_SAMPLES), 0) if p.samples is None  # F constant
+                        else p.samples for p in pieces])                  # (K, 5, n, n)
     A = h * np.einsum("eds,ksij->dekij", weights, samples)
     M = np.zeros_like(A)
     for j, piece in enumerate(pieces):
@@ -956,9 +914,6 @@ def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
     for (lo, hi), half, (P_a, P_b) in zip(((0, split), (split + exact, len(at))), halves,
                                            ((P_start, P_middle), (P_middle, P_end))):
         if hi > lo:
-            if half.samples is None:          # F constant on this half after all
-                half = Piece(half.start, half.end, half.F, half.D, half.G,
-                             np.broadcast_to(half.F, (5, *half.F.shape)), half.g_samples)
             out[lo:hi] = _interpolate_piece(half, P_a, P_b, at[lo:hi], weights, noise, cache,
                                             F_series, G_series, tolerance, depth + 1)
     return out

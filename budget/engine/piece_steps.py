@@ -9,7 +9,7 @@ nodes u_i: a factor of rank (nodes) per input, which later steps can carry forwa
 
 All pieces are balanced with one set of power-of-two state scales (rad against m), their
 steps split into 2^p equal parts of unit 1-norm so that one Taylor polynomial gives every
-exponential (``budget.engine.covariance.exponentials``, error below 1e-17), and the parts
+exponential (its remainder below 1e-17), and the parts
 chained: the responses of part q are Phi_part^q times those of the first part (same F). The
 pieces are processed in groups of equal p, as stacks: one batched product per Taylor term
 instead of one small product per piece and term.
@@ -23,7 +23,7 @@ import numpy as np
 from scipy.linalg import matrix_balance
 
 NODES, NODE_WEIGHTS = np.polynomial.legendre.leggauss(8)
-"""Gauss-Legendre nodes and weights on [-1, 1], as in ``column_noises``."""
+"""Gauss-Legendre nodes and weights on [-1, 1] (error ~ 1/16! at unit norm of F s)."""
 
 DEGREE = 18
 """Largest degree of the Taylor polynomial (remainder below 1/19! at unit 1-norm); a group of
@@ -48,11 +48,21 @@ class PieceStep:
     phi: np.ndarray
     responses: np.ndarray
 
+    def unit_noises(self) -> np.ndarray:
+        """Qd_j of every unit input (k, n, n)."""
+        return noises_of(self.responses)
+
     def total_noise(self, intensities: np.ndarray) -> np.ndarray:
         """sum_j q_j Qd_j (n, n) for the input intensities q (k,)."""
         weighted = self.responses * np.sqrt(intensities)
         flat = np.swapaxes(weighted, 1, 2).reshape(-1, weighted.shape[1])
         return flat.T @ flat
+
+
+def noises_of(responses: np.ndarray) -> np.ndarray:
+    """Qd_j = sum_c r_cj r_cj' (k, n, n) from responses (c, n, k), one batched product."""
+    columns = np.ascontiguousarray(np.transpose(responses, (2, 1, 0)))          # (k, n, c)
+    return columns @ np.swapaxes(columns, 1, 2)
 
 
 def piece_steps(F: np.ndarray, columns: np.ndarray, lengths: np.ndarray) -> list[PieceStep]:
@@ -109,4 +119,4 @@ def _group(A: np.ndarray, columns: np.ndarray, h: np.ndarray, parts: int):
         blocks.append(power[None] @ response)
         power = power @ part
     responses = np.concatenate(blocks)                                              # (8p, G, n, k)
-    return [(power[g] if parts > 1 else part[g], responses[:, g]) for g in range(G)]
+    return [(power[g], responses[:, g]) for g in range(G)]
