@@ -66,3 +66,30 @@ def test_derivatives_follow_the_closed_form_covariance():
     ours = hermite.derivatives(P0, A, M)
     for d in range(4):
         assert np.allclose(ours[d], finite[d], rtol=1e-3, atol=1e-6)
+
+
+def test_with_four_derivatives_the_estimate_is_the_septics_own_error():
+    # P a polynomial of degree 9: the degree-9 Hermite through four derivatives at each end
+    # is exact, so the estimate (septic against it) is exactly the septic's error, which is
+    # orders of magnitude below the quintic's estimate of the same septic.
+    rng = np.random.default_rng(2)
+    coefficients = rng.standard_normal((10, 3, 3))
+    coefficients = coefficients + np.swapaxes(coefficients, 1, 2)
+    coefficients[0] += 40 * np.eye(3)          # positive variances
+
+    def derivative(s, d):
+        return sum(c * math.factorial(p) / math.factorial(p - d) * s ** (p - d)
+                   for p, c in enumerate(coefficients) if p >= d)
+
+    start = np.array([derivative(0.0, d) for d in range(5)])
+    end = np.array([derivative(1.0, d) for d in range(5)])
+    s = np.linspace(0.05, 0.95, 9)
+    values, estimate = hermite.interpolate(start, end, s)
+    truth = np.array([derivative(x, 0) for x in s])
+    diagonal = np.arange(3)
+    septic_error = np.abs(values[:, diagonal, diagonal] - truth[:, diagonal, diagonal])
+    expected = (septic_error / np.maximum(values[:, diagonal, diagonal], 40e-6)).max(axis=1)
+    assert np.allclose(estimate, expected, rtol=1e-6, atol=0)
+    assert estimate.max() > 1e-6
+    _, quintic_estimate = hermite.interpolate(start[:4], end[:4], s)
+    assert np.all(quintic_estimate > estimate)

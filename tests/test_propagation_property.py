@@ -100,3 +100,56 @@ def test_every_sigma_follows_solve_ivp(tmp_path, text):
     reached = expected > 0
     error = np.abs(got[reached] / expected[reached] - 1)
     assert error.max() < 1e-4, f"{error.max():.2e} with {len(result.pieces)} pieces"
+
+
+SHAPES = {
+    "spiral": '[[mission.segments]]\nduration = "40 min"\nspeed = "120 m/s"\n'
+              'heading = "0 deg"\nturn_rate = "1 deg/s"\nclimb_rate = "1 m/s"\n',
+    "fast turns at 80 N": '[[mission.segments]]\nduration = "20 min"\nspeed = "250 m/s"\n'
+                          'heading = "10 deg"\nturn_rate = "3 deg/s"\n'
+                          '[[mission.segments]]\nduration = "20 min"\nspeed = "250 m/s"\n'
+                          'heading = "0 deg"\nturn_rate = "-0.5 deg/s"\n',
+}
+
+
+def test_parts_the_probes_let_through_meet_the_allowance(tmp_path, monkeypatch):
+    # A long piece far over its allowance is cut into parts predicted from a probe of its own;
+    # when the first, middle and last parts meet the allowance the others are taken unjudged.
+    # Judged afterwards, one by one, every part meets it too.
+    from budget.engine import covariance
+
+    judged_candidates = []
+    original = covariance.piece_errors
+
+    def counting(samples, lengths, references, with_inner=True):
+        judged_candidates.append(len(lengths))
+        return original(samples, lengths, references, with_inner)
+
+    for name, segments in SHAPES.items():
+        latitude = "80 deg" if "80 N" in name else "45 deg"
+        path = tmp_path / "shape.toml"
+        path.write_text(f'title = "{name}"\n[mission]\nduration = "40 min"\n'
+                        f'output_step = "1 s"\nstart = {{ latitude = "{latitude}", '
+                        f'longitude = "10 deg", altitude = "2 km" }}\n{segments}{SENSORS}')
+        spec = load_spec(str(path))
+        trajectory = nominal_trajectory(spec)
+        model = build_model(spec, trajectory)
+        end = spec.mission.duration
+        judged_candidates.clear()
+        monkeypatch.setattr(covariance, "piece_errors", counting)
+        noise = model.G @ model.Qc @ model.G.T
+        judge = covariance.covariance_references(model.F_series, noise, model.P0)
+        pieces = covariance.constant_pieces(model.F_series, 0.0, end, trajectory.segment_times,
+                                            references=judge, interpolated=True)
+        monkeypatch.setattr(covariance, "piece_errors", original)
+        varying = [p for p in pieces if p.samples is not None]
+        assert sum(judged_candidates) < 0.5 * len(varying), name   # most parts unjudged
+        bounds = covariance.stretches(0.0, end, trajectory.segment_times)
+        references = judge(bounds)
+        starts = np.array([p.start for p in varying])
+        lengths = np.array([p.end - p.start for p in varying])
+        stretch = np.searchsorted(bounds[:, 0], starts, side="right") - 1
+        errors, _ = covariance.piece_errors(np.array([p.samples for p in varying]), lengths,
+                                            references[stretch], False)
+        allowance = covariance.DEFAULT_TOLERANCE * lengths / covariance.HORIZON
+        assert np.all(errors <= allowance), f"{name}: {np.max(errors / allowance):.2f}"

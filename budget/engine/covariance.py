@@ -38,6 +38,11 @@ DEFAULT_TOLERANCE = 1e-4
 HORIZON = 3600.0
 """Time over which the end errors of consecutive pieces may add up to the tolerance [s]."""
 
+NIL_VARIANCE = 1e-12
+"""A state's variance in one reference below this fraction of its largest in the stretch's
+references is nil there (rounding of a covariance that is zero): the state is judged against
+its largest instead, as one whose variance is zero [-]."""
+
 MIN_PIECE = 1e-3
 """Shortest piece the subdivision goes down to, at a jump of F [s]."""
 
@@ -45,7 +50,22 @@ PARTS_MARGIN = 1.15
 """Margin on the predicted number of parts of a piece whose end error is too large [-]."""
 
 MAX_PARTS = 64
-"""Most parts a piece is cut into at once [-]."""
+"""Most parts a piece is cut into at once, from its own error [-]."""
+
+MAX_PROBED_PARTS = 1024
+"""Most parts a stretch is cut into at once, from probes of its parts [-]."""
+
+PROBE_STRIDE = 4
+"""Every how many parts of a probed piece one is probed at its own length [-]."""
+
+PROBE_ROUNDS = 2
+"""Rounds of probing a piece's parts before they are left to be judged one by one [-]."""
+
+PROBE_PARTS = 4
+"""Predicted parts from which a stretch's parts are probed before it is cut [-]: far from
+the asymptotic h^5 regime (long pieces, fast turns) the prediction from the whole stretch is
+too optimistic, and a level of halving would be spent on parts that fail again. Only the
+stretches are probed; the parts that still fail are cut by their own errors."""
 
 MAX_PIECE = 600.0
 """Longest piece the subdivision starts from, so that a periodic F cannot hide [s]."""
@@ -243,8 +263,9 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     states and the references: a bound of the relative error of sigma_i, (E P)_ii / P_ii. It
     weighs each coupling by the sizes and correlations of the states it joins, so an entry
     of F that passes near zero, or whose effect cancels between correlated states (an
-    altitude and the baro error it tracks), costs nothing. Returns (end, inner), each (N,)
-    [-]:
+    altitude and the baro error it tracks), costs nothing. A state whose variance in a
+    reference is nil (NIL_VARIANCE) is judged there against its largest in the references.
+    Returns (end, inner), each (N,) [-]:
 
     - end: one fourth-order Magnus step over the piece against two over its halves, on the
       transition matrix: an estimate of the error at the piece's end, of order h^5;
@@ -265,8 +286,8 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     exp = expm(np.concatenate([whole, first, second])).reshape((3, *whole.shape))
     end = exp[0] - exp[2] @ exp[1]                                      # (N, n, n)
     P = references / (base[:, None, :, None] * base[:, None, None, :])  # (N, R, n, n)
-    variance = np.diagonal(P, axis1=-2, axis2=-1)                      # (N, R, n)
-    variance = np.where(variance > 0, variance, 1.0)
+    variance = np.diagonal(P, axis1=-2, axis2=-1)                      # (N, R, n), max 1
+    variance = np.where(variance > NIL_VARIANCE, variance, 1.0)       # nil: judged at its max
 
     def measure(E: np.ndarray) -> np.ndarray:
         EP = E[..., None, :, :] @ P                                      # (..., N, R, n, n)
@@ -278,6 +299,54 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     inner = (np.tensordot(_INTEGRALS, scaled, (1, 1)) * h
              - _INNER[:, None, None, None] * whole[None])               # (3, N, n, n)
     return measure(end), measure(inner).max(axis=0)
+
+
+def _probed_parts(F_series: FSeries, spans: np.ndarray, parts: np.ndarray,
+                  references: np.ndarray, tolerance: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The parts each of the pieces ``spans`` (K, 2) [s] is cut into, from probes of its own.
+
+    Far from the asymptotic h^5 regime (long pieces, fast turns) the prediction from the whole
+    piece is too optimistic. The piece's first part at the predicted ``parts`` (K,) is probed,
+    and parts of the probe's length / ratio^(1/4) (with PARTS_MARGIN) meet the allowance
+    where the h^5 rule holds. Every PROBE_STRIDE-th of those parts, and the last, is then
+    probed at its own length; where one fails, the parts are predicted again from the worst
+    probe and probed again (PROBE_ROUNDS in all). Returns the parts (K,) and whether all the
+    last probes meet the allowance (K,) bool: then the parts between them do too (a stretch
+    lies inside one segment, where the rates are constant and the error varies along it on
+    the scale of the turn, which spans many parts) and need no judging of their own.
+    """
+    starts, lengths = spans[:, 0], spans[:, 1] - spans[:, 0]
+    worst = _ratios(F_series, starts, lengths / parts, references, tolerance)
+    counts, passed = parts.astype(int), np.zeros(len(spans), dtype=bool)
+    for _ in range(PROBE_ROUNDS):
+        again = np.flatnonzero(~passed)
+        counts[again] = np.clip(np.ceil(PARTS_MARGIN * counts[again] * worst[again] ** 0.25),
+                                2, MAX_PROBED_PARTS)
+        part = lengths[again] / counts[again]
+        owner = np.concatenate([np.full(len(range(0, c, PROBE_STRIDE)) + 1, k) for k, c in
+                                enumerate(counts[again].tolist())])
+        index = np.concatenate([[*range(0, c, PROBE_STRIDE), c - 1]
+                                for c in counts[again].tolist()])
+        ratios = _ratios(F_series, starts[again][owner] + index * part[owner], part[owner],
+                         references[again][owner], tolerance)
+        round_worst = np.zeros(len(again))
+        np.maximum.at(round_worst, owner, ratios)
+        worst[again] = round_worst
+        passed[again] = round_worst <= 1.0
+        if passed.all():
+            break
+    return counts, passed
+
+
+def _ratios(F_series: FSeries, starts: np.ndarray, lengths: np.ndarray, references: np.ndarray,
+            tolerance: float) -> np.ndarray:
+    """End error over allowance (K,) of the pieces [starts, starts + lengths] [s]."""
+    at = starts[:, None] + _SAMPLES * lengths[:, None]
+    values = F_series(at.ravel())
+    samples = values.reshape((len(starts), len(_SAMPLES), *values.shape[1:]))
+    end_error, _ = piece_errors(samples, lengths, references, False)
+    return end_error / (tolerance * lengths / HORIZON)
 
 
 def _magnus(gauss: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -321,14 +390,16 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
     outputs = np.unique(np.asarray(outputs, dtype=float))
     judged = (references or balanced_references(F_series))(bounds)
     level = [(a, b, k) for k, (a, b) in enumerate(bounds.tolist())]
-    accepted = []
+    accepted: list[Piece] = []
+    trusted: list[tuple[float, float, int]] = []      # parts whose probes met the allowance
+    first_level = True                                 # the stretches themselves
     while level:
         spans = np.array([(a, b) for a, b, _ in level])
         lengths = spans[:, 1] - spans[:, 0]
         at = spans[:, :1] + _SAMPLES * lengths[:, None]
         values = F_series(at.ravel())
         samples = values.reshape((len(level), len(_SAMPLES), *values.shape[1:]))
-        g_samples = [None] * len(level) if G_series is None else \
+        g_samples = None if G_series is None else \
             G_series(at.ravel()).reshape((len(level), len(_SAMPLES), len(values[0]), -1))
         end_error, inner_error = piece_errors(
             samples, lengths, judged[[k for _, _, k in level]], not interpolated)
@@ -349,19 +420,38 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
                           where=allowance > 0)
         parts = np.where(interpolated & (ratio < np.inf),
                          np.clip(np.ceil(PARTS_MARGIN * ratio ** 0.25), 2, MAX_PARTS), 2)
+        probed = np.flatnonzero(~good & (parts >= PROBE_PARTS) & first_level)
+        verified = np.zeros(len(level), dtype=bool)
+        if len(probed):
+            parts[probed], verified[probed] = _probed_parts(
+                F_series, spans[probed], parts[probed], judged[[level[i][2] for i in probed]],
+                tolerance)
+        fine = np.flatnonzero(good)
+        if len(fine):
+            accepted += _magnus_pieces([level[i][:2] for i in fine], samples[fine],
+                                       None if G_series is None else g_samples[fine],
+                                       interpolated)
         following = []
-        for (a, b, k), sample, g_sample, fine, count in zip(level, samples, g_samples, good,
-                                                             parts.astype(int).tolist()):
-            if fine:
-                accepted.append(_magnus_piece(float(a), float(b), sample, g_sample,
-                                              interpolated))
-            elif count == 2:
+        for (a, b, k), passed, count, sure in zip(level, good, parts.astype(int).tolist(),
+                                                  verified):
+            if passed:
+                continue
+            if count == 2:
                 middle = _snap(a, b, 0.5 * (a + b), grid)
                 following.extend([(a, middle, k), (middle, b, k)])
             else:
                 cuts = np.linspace(a, b, count + 1).tolist()
-                following.extend((lo, hi, k) for lo, hi in zip(cuts[:-1], cuts[1:]))
-        level = following
+                (trusted if sure else following).extend(
+                    (lo, hi, k) for lo, hi in zip(cuts[:-1], cuts[1:]))
+        level, first_level = following, False
+    if trusted:
+        spans = np.array([(a, b) for a, b, _ in trusted])
+        at = (spans[:, :1] + _SAMPLES * (spans[:, 1:] - spans[:, :1])).ravel()
+        values = F_series(at)
+        g_samples = None if G_series is None else \
+            G_series(at).reshape((len(spans), len(_SAMPLES), len(values[0]), -1))
+        accepted += _magnus_pieces(spans.tolist(), values.reshape(
+            (len(spans), len(_SAMPLES), *values.shape[1:])), g_samples, interpolated)
     accepted.sort(key=lambda piece: piece.start)
     merged = [accepted[0]]
     for piece in accepted[1:]:
@@ -403,22 +493,45 @@ def covariance_references(F_series: FSeries, noise: np.ndarray, P0: np.ndarray,
     return references
 
 
+def _magnus_pieces(spans: Sequence[tuple[float, float]], samples: np.ndarray,
+                   g_samples: np.ndarray | None = None, keep_samples: bool = False
+                   ) -> list[Piece]:
+    """The constant-coefficient pieces of the ``spans`` [(start, end)] [s] from F at their
+    five samples (K, 5, n, n) (F itself where they are all equal: no rounding from the fit),
+    and G from its samples (K, 5, n, m) where G varies; with ``keep_samples`` a piece whose F
+    or G varies keeps them. The Gauss points of all pieces come from one product."""
+    samples = np.asarray(samples, dtype=float)
+    gauss = np.einsum("gs,ksij->gkij", _TO_GAUSS, samples)                # (2, K, n, n)
+    first, second = gauss
+    h = MAGNUS * np.array([b - a for a, b in spans], dtype=float)[:, None, None]
+    F = 0.5 * (first + second) - h * (first @ second - second @ first)
+    D = h * (second - first)
+    constant = np.all(samples == samples[:, :1], axis=(1, 2, 3))
+    if g_samples is None:
+        G, varies_G = [None] * len(spans), np.zeros(len(spans), dtype=bool)
+    else:
+        G = 0.5 * np.einsum("gs,ksij->kij", _TO_GAUSS, g_samples)
+        varies_G = ~np.all(g_samples == g_samples[:, :1], axis=(1, 2, 3))
+    zero = np.zeros(samples.shape[2:])
+    zero.flags.writeable = False
+    pieces = []
+    for k, (a, b) in enumerate(spans):
+        kept_g = g_samples[k] if varies_G[k] else None
+        if constant[k]:
+            kept = (samples[k], kept_g) if keep_samples and varies_G[k] else (None, None)
+            pieces.append(Piece(float(a), float(b), samples[k, 0], zero, G[k], *kept))
+        else:
+            kept = (samples[k], kept_g) if keep_samples else (None, None)
+            pieces.append(Piece(float(a), float(b), F[k], D[k], G[k], *kept))
+    return pieces
+
+
 def _magnus_piece(start: float, end: float, samples: np.ndarray,
                   g_samples: np.ndarray | None = None, keep_samples: bool = False) -> Piece:
-    """The constant-coefficient piece of [start, end] [s] from F at its five samples (F
-    itself where they are all equal: no rounding from the fit), and G from its samples (n, m)
-    each where G varies; with ``keep_samples`` a piece whose F or G varies keeps them."""
-    G = None if g_samples is None else 0.5 * np.sum(np.tensordot(_TO_GAUSS, g_samples, 1), axis=0)
-    varies_G = g_samples is not None and not np.all(g_samples == g_samples[0])
-    kept = (samples, g_samples if varies_G else None) if keep_samples else (None, None)
-    if np.all(samples == samples[0]):
-        return Piece(start, end, samples[0], np.zeros_like(samples[0]), G,
-                     *(kept if varies_G else (None, None)))
-    first, second = np.tensordot(_TO_GAUSS, samples, 1)
-    h = MAGNUS * (end - start)
-    mean = 0.5 * (first + second)
-    return Piece(start, end, mean - h * (first @ second - second @ first), h * (second - first),
-                 G, *kept)
+    """The piece of [start, end] [s] from F at its five samples (5, n, n): one of
+    ``_magnus_pieces``."""
+    return _magnus_pieces([(start, end)], samples[None],
+                          None if g_samples is None else g_samples[None], keep_samples)[0]
 
 
 Jumps = Sequence[tuple[float, np.ndarray]]
@@ -838,7 +951,7 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
             at_end = row[np.searchsorted(march_times, [p.end for p in chosen])]
             P_start = marched[at_start]
             P_end = np.array([before.get(int(i), marched[i]) for i in at_end])
-            A, M = _derivative_data(chosen, weights, noise, cache.Qc)
+            A, M = _derivative_data(chosen, weights[:, :hermite.ORDER], noise, cache.Qc)
             ends = [hermite.derivatives(P_x, A[:, e], M[:, e])
                     for e, P_x in enumerate((P_start, P_end))]
             at = np.array([times[a:b] for _, a, b in chunk])
@@ -865,7 +978,8 @@ INTERPOLATION_CHUNK = 256
 def _derivative_data(pieces: Sequence[Piece], weights: np.ndarray, noise: np.ndarray,
                      Qc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A_d = d^d/ds^d (h F) and M_d = d^d/ds^d (h N) at both ends of each piece, from the
-    quartics through its samples: (3, 2, K, n, n) each, indexed (d, end, piece). ``noise`` is
+    quartics through its samples: (D, 2, K, n, n) each, indexed (d, end, piece), for the D
+    derivatives d = 0..D-1 that the end ``weights`` (2, D, 5) give. ``noise`` is
     G Qc G' of the model's G, for pieces without their own G."""
     h = np.array([p.end - p.start for p in pieces])[None, None, :, None, None]
     samples = np.array([p.F[None].repeat(len(_SAMPLES), 0) if p.samples is None  # F constant
@@ -886,8 +1000,9 @@ def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
                        cache: _StepCache, F_series: FSeries, G_series: FSeries | None,
                        tolerance: float, depth: int = 0) -> np.ndarray:
     """P at the times ``at`` [s] inside a piece whose F (or G) varies, from P at its ends:
-    septic Hermite interpolation; where its error estimate exceeds ``tolerance`` the piece
-    is halved (its middle from a step of the first half) and each half interpolated."""
+    septic Hermite interpolation, its error estimated against the degree-9 polynomial (all
+    four derivatives of the end ``weights``); where that estimate exceeds ``tolerance`` the
+    piece is halved (its middle from a step of the first half) and each half interpolated."""
     from budget.engine import hermite
 
     h = piece.end - piece.start
@@ -969,11 +1084,11 @@ def cut_at(pieces: Sequence[Piece], times: np.ndarray, F_series: FSeries,
     at = (spans[:, :1] + _SAMPLES * (spans[:, 1:] - spans[:, :1])).ravel()
     values = F_series(at)
     samples = values.reshape((len(parts), len(_SAMPLES), *values.shape[1:]))
-    g = [None] * len(parts) if G_series is None else \
+    g = None if G_series is None else \
         G_series(at).reshape((len(parts), len(_SAMPLES), values.shape[1], -1))
     replaced: dict[int, list[Piece]] = {}
-    for k, (a, b), sample, g_sample in zip(owner, parts, samples, g):
-        replaced.setdefault(k, []).append(_magnus_piece(a, b, sample, g_sample, True))
+    for k, piece in zip(owner, _magnus_pieces(parts, samples, g, True)):
+        replaced.setdefault(k, []).append(piece)
     out: list[Piece] = []
     for k, piece in enumerate(pieces):
         out += replaced.get(k, [piece])

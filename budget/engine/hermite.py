@@ -7,13 +7,16 @@ smooth (quartics through the piece's five samples). In the piece's own time s = 
     P1 = A0 P + P A0' + M0
     P2 = A1 P + A0 P1 + (A1 P + A0 P1)' + M1
     P3 = A2 P + 2 A1 P1 + A0 P2 + (...)' + M2
+    P4 = A3 P + 3 A2 P1 + 3 A1 P2 + A0 P3 + (...)' + M3
 
 with A_d = d^d/ds^d (h F) and M_d = d^d/ds^d (h N) at that end. The polynomial of degree 7 that
 takes P and its first three derivatives at both ends (septic Hermite) gives P at the outputs
-inside the piece; the one of degree 5 through P and two derivatives (quintic) differs from it
-by about the quintic's own error, an estimate that overstates the septic's error by orders of
-magnitude. P at both ends is exact (the piece's transition), so the interpolation never
-accumulates: its error stays inside the piece.
+inside the piece. Its error is estimated against another Hermite polynomial: the quintic
+(through two derivatives) costs nothing more and overstates the septic's error by orders of
+magnitude; where that estimate exceeds the tolerance, the degree-9 polynomial (through four
+derivatives) differs from the septic by about the septic's own error. P at both ends is exact
+(the piece's transition), so the interpolation never accumulates: its error stays inside the
+piece.
 """
 
 from __future__ import annotations
@@ -23,7 +26,11 @@ import math
 import numpy as np
 
 ORDER = 3
-"""Highest derivative of P taken at each end (septic Hermite) [-]."""
+"""Highest derivative of P taken at each end for the values (septic Hermite) [-]."""
+
+ESTIMATE_ORDERS = {ORDER + 1: ORDER - 1, ORDER + 2: ORDER + 1}
+"""The Hermite order the septic is judged against, by the number of P's derivatives given at
+each end (P itself included): the quintic from four, the degree-9 polynomial from five."""
 
 
 def _hermite_basis(order: int) -> np.ndarray:
@@ -39,25 +46,24 @@ def _hermite_basis(order: int) -> np.ndarray:
     return np.linalg.inv(conditions).T
 
 
-_SEPTIC = _hermite_basis(3)
-_QUINTIC = _hermite_basis(2)
+_BASES = {order: _hermite_basis(order) for order in (ORDER, *ESTIMATE_ORDERS.values())}
 
 
 def basis_weights(s: np.ndarray, order: int = ORDER) -> np.ndarray:
     """Weights (len(s), 2, order + 1) of P^(d) at the start and end for P at fractions s."""
-    basis = _SEPTIC if order == 3 else _QUINTIC
+    basis = _BASES[order]
     powers = np.asarray(s, dtype=float)[:, None] ** np.arange(basis.shape[1])
     return (powers @ basis.T).reshape(len(powers), 2, order + 1)
 
 
 def end_weights(samples_at: np.ndarray) -> np.ndarray:
-    """Weights (2, 3, 5): value, first and second s-derivative at s = 0 and s = 1 of the
+    """Weights (2, 4, 5): value and s-derivatives up to the third at s = 0 and s = 1 of the
     quartic through five samples at the fractions ``samples_at`` (5,)."""
-    weights = np.empty((2, 3, len(samples_at)))
+    weights = np.empty((2, 4, len(samples_at)))
     for i in range(len(samples_at)):
         coefficients = np.polynomial.polynomial.polyfit(samples_at, np.eye(len(samples_at))[i],
                                                         len(samples_at) - 1)
-        for d in range(3):
+        for d in range(4):
             derivative = np.polynomial.polynomial.polyder(coefficients, d)
             for end, at in enumerate((0.0, 1.0)):
                 weights[end, d, i] = np.polynomial.polynomial.polyval(at, derivative)
@@ -65,11 +71,13 @@ def end_weights(samples_at: np.ndarray) -> np.ndarray:
 
 
 def derivatives(P: np.ndarray, A: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """P and its first three s-derivatives (4, ..., n, n) from P (..., n, n), A = (A0, A1, A2)
-    and M = (M0, M1, M2), each (3, ..., n, n), by the recursion of the module docstring."""
-    out = np.empty((4, *P.shape))
+    """P and its first D s-derivatives (D + 1, ..., n, n) from P (..., n, n), A = (A0, ...,
+    A_{D-1}) and M = (M0, ..., M_{D-1}), each (D, ..., n, n), by the recursion of the module
+    docstring."""
+    count = len(A)
+    out = np.empty((count + 1, *P.shape))
     out[0] = P
-    for k in range(1, 4):
+    for k in range(1, count + 1):
         term = sum(math.comb(k - 1, i) * (A[i] @ out[k - 1 - i]) for i in range(k))
         out[k] = term + np.swapaxes(term, -1, -2) + M[k - 1]
     return out
@@ -79,28 +87,33 @@ def interpolate(start: np.ndarray, end: np.ndarray, s: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """P at fractions ``s`` of pieces from the derivatives at their ends.
 
-    start, end : (4, n, n), or (4, K, n, n) for K pieces; s : (m,), or (K, m) with the same
-    number m of outputs in each piece. Returns the septic values (m, n, n) or (K, m, n, n)
-    and, per output, the largest relative error of a variance the quintic makes against the
-    septic, |dP_ii| / P_ii, (m,) or (K, m) [-] (states whose variance is zero at both ends do
-    not count; a variance is judged against at least 1e-6 of its larger end value)."""
+    start, end : (D, n, n), or (D, K, n, n) for K pieces, P and its derivatives, D = 4 or 5
+    (``ESTIMATE_ORDERS``); s : (m,), or (K, m) with the same number m of outputs in each
+    piece. Returns the septic values (m, n, n) or (K, m, n, n) and, per output, the largest
+    relative difference of a variance from the Hermite polynomial it is judged against,
+    |dP_ii| / P_ii, (m,) or (K, m) [-] (states whose variance is zero at both ends do not
+    count; a variance is judged against at least 1e-6 of its larger end value)."""
     single = start.ndim == 3
     if single:
         start, end, s = start[:, None], end[:, None], np.asarray(s, dtype=float)[None]
     s = np.asarray(s, dtype=float)
     count, m = s.shape
     n = start.shape[-1]
-    ends = np.stack([start, end], axis=1)                                  # (4, 2, K, n, n)
-    data = np.moveaxis(ends, 2, 0).reshape(count, 8, n * n)                # (K, 8, n²)
-    septic = basis_weights(s.ravel(), 3).reshape(count, m, 8)
-    quintic = np.zeros((count, m, 4, 2))                                   # (d, e) as data
-    quintic[..., :3, :] = np.swapaxes(basis_weights(s.ravel(), 2), 1, 2).reshape(count, m, 3, 2)
-    quintic = quintic.reshape(count, m, 8)
-    septic = np.swapaxes(septic.reshape(count, m, 2, 4), 2, 3).reshape(count, m, 8)
+    size = len(start)
+    ends = np.stack([start, end], axis=1)                                  # (d, 2, K, n, n)
+    data = np.moveaxis(ends, 2, 0).reshape(count, 2 * size, n * n)         # (K, (d, e), n²)
+
+    def weights(order: int) -> np.ndarray:
+        out = np.zeros((count, m, size, 2))                                  # (d, e) as data
+        out[..., :order + 1, :] = np.swapaxes(
+            basis_weights(s.ravel(), order), 1, 2).reshape(count, m, order + 1, 2)
+        return out.reshape(count, m, 2 * size)
+
+    septic, other = weights(ORDER), weights(ESTIMATE_ORDERS[size])
     values = (septic @ data).reshape(count, m, n, n)
-    diagonal = data.reshape(count, 8, n, n)[:, :, np.arange(n), np.arange(n)]   # (K, 8, n)
-    difference = np.abs((septic - quintic) @ diagonal)                    # (K, m, n)
-    scale = np.maximum(diagonal[:, 0], diagonal[:, 1])[:, None, :]         # (K, 1, n)
+    diagonal = data.reshape(count, 2 * size, n, n)[:, :, np.arange(n), np.arange(n)]
+    difference = np.abs((septic - other) @ diagonal)                        # (K, m, n)
+    scale = np.maximum(diagonal[:, 0], diagonal[:, 1])[:, None, :]         # P at both ends
     variance = np.maximum(np.diagonal(values, axis1=-2, axis2=-1), 1e-6 * scale)
     relative = np.where(scale > 0, difference / np.where(variance > 0, variance, 1.0), 0.0)
     error = relative.max(axis=-1)
