@@ -83,8 +83,8 @@ def missions(draw):
 def test_every_sigma_follows_solve_ivp(tmp_path, text):
     path = tmp_path / "generated.toml"
     path.write_text(text)
-    spec = load_spec(str(path))
     try:
+        spec = load_spec(str(path))
         trajectory = nominal_trajectory(spec)
         model = build_model(spec, trajectory)
     except SpecError:                     # a path into the polar band, or below -2 km

@@ -985,6 +985,10 @@ def _derivative_data(pieces: Sequence[Piece], weights: np.ndarray, noise: np.nda
     samples = np.array([p.F[None].repeat(len(_SAMPLES), 0) if p.samples is None  # F constant
                         else p.samples for p in pieces])                  # (K, 5, n, n)
     A = h * np.einsum("eds,ksij->dekij", weights, samples)
+    if all(p.g_samples is None and p.G is None for p in pieces):     # the model's G: constant
+        M = np.zeros((len(A), 1, 1, *noise.shape))
+        M[0] = noise
+        return A, np.broadcast_to(M * h, A.shape)
     M = np.zeros_like(A)
     for j, piece in enumerate(pieces):
         if piece.g_samples is not None:                  # G varies over the piece
