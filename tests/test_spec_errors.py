@@ -75,6 +75,13 @@ BROKEN = [
      'applies only with mode = "baro"'),
     ("latitude in the polar band", 'latitude = "50 deg"', 'latitude = "90 deg"',
      "mission.start.latitude", "polar band; expected at most 89 deg"),
+    ("flight over the pole",
+     'duration = "10 min"\nstart = { latitude = "50 deg", longitude = "30 deg", altitude = "100 m" }'
+     '\n\n[[mission.segments]]\nduration = "10 min"\nspeed = "100 m/s"\nheading = "90 deg"',
+     'duration = "1 h"\nstart = { latitude = "-84 deg", longitude = "30 deg", altitude = "100 m" }'
+     '\n\n[[mission.segments]]\nduration = "1 h"\nspeed = "272 m/s"\nheading = "164.9 deg"'
+     '\nturn_rate = "-0.006 deg/s"',
+     "mission.segments", "passes 89 deg latitude"),
     ("altitude out of range", 'altitude = "100 m"', 'altitude = "-7000 km"',
      "mission.start.altitude", "outside the altitudes the model covers"),
     ("speed driven negative", 'heading = "90 deg"', 'heading = "90 deg"\nacceleration = "-1 m/s^2"',

@@ -27,6 +27,11 @@ from budget.physics.navigation import position_rate, specific_force
 from budget.physics.nominal import Nominal
 from budget.spec.types import Mission, Segment, StartPoint
 
+POLE_STOP = math.radians(89.99)
+"""Latitude where the position integration stops [rad]: at the pole the longitude rate of
+eq. (2) is infinite. A trajectory that reaches it ends there; ``budget.engine.analysis``
+refuses any path past the polar band anyway."""
+
 NORTH_SPEED_TOLERANCE = 1e-9
 """A segment whose north speed is below this [m/s] keeps its latitude (due east/west flight)."""
 
@@ -230,10 +235,16 @@ def _integrate_position(shell: Trajectory, start: StartPoint, step: float):
             return (speed * math.cos(heading) / meridian,
                     speed * math.sin(heading) / (prime * math.cos(y[0])))
 
+        stopped = False
         if t1 > t0:
             solution = solve_ivp(rhs, (t0, t1), position, method="DOP853", t_eval=nodes,
-                                 rtol=1e-12, atol=1e-15)
-            values = solution.y.T
+                                 rtol=1e-12, atol=1e-15, events=_at_pole)
+            if solution.status < 0:
+                raise ValueError(f"position integration failed: {solution.message}")
+            stopped = solution.status == 1               # reached POLE_STOP
+            nodes = np.append(solution.t, solution.t_events[0]) if stopped else nodes
+            values = np.vstack([solution.y.T, solution.y_events[0]]) if stopped else \
+                solution.y.T
         else:
             values = position[None, :]
             nodes = nodes[:1]
@@ -242,4 +253,14 @@ def _integrate_position(shell: Trajectory, start: StartPoint, step: float):
         latitude.append(values[start_node:, 0])
         longitude.append(values[start_node:, 1])
         position = values[-1]
+        if stopped:
+            break
     return np.concatenate(times), np.concatenate(latitude), np.concatenate(longitude)
+
+
+def _at_pole(t: float, y: np.ndarray, *_) -> float:
+    """Zero where the latitude y[0] [rad] reaches POLE_STOP: ends the integration."""
+    return POLE_STOP - abs(y[0])
+
+
+_at_pole.terminal = True
