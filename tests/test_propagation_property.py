@@ -16,7 +16,7 @@ import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from budget.engine.analysis import nominal_trajectory, propagate_model
+from budget.engine.analysis import nominal_trajectory, propagate_model, time_grids
 from budget.engine.covariance import propagate_ode
 from budget.errors import SpecError
 from budget.model.platform import build_model
@@ -102,54 +102,96 @@ def test_every_sigma_follows_solve_ivp(tmp_path, text):
     assert error.max() < 1e-4, f"{error.max():.2e} with {len(result.pieces)} pieces"
 
 
-SHAPES = {
-    "spiral": '[[mission.segments]]\nduration = "40 min"\nspeed = "120 m/s"\n'
-              'heading = "0 deg"\nturn_rate = "1 deg/s"\nclimb_rate = "1 m/s"\n',
-    "fast turns at 80 N": '[[mission.segments]]\nduration = "20 min"\nspeed = "250 m/s"\n'
-                          'heading = "10 deg"\nturn_rate = "3 deg/s"\n'
-                          '[[mission.segments]]\nduration = "20 min"\nspeed = "250 m/s"\n'
-                          'heading = "0 deg"\nturn_rate = "-0.5 deg/s"\n',
+
+REVIEWED_TURNS = """\
+[[mission.segments]]
+duration = "583 s"
+speed = "184.35 m/s"
+heading = "163.1 deg"
+climb_rate = "0.396 m/s"
+acceleration = "-0.06242 m/s^2"
+[[mission.segments]]
+duration = "726 s"
+speed = "247.33 m/s"
+heading = "359.4 deg"
+turn_rate = "1.649 deg/s"
+[[mission.segments]]
+duration = "193 s"
+speed = "93.56 m/s"
+heading = "305.8 deg"
+turn_rate = "-0.981 deg/s"
+[[mission.segments]]
+duration = "898 s"
+speed = "40.14 m/s"
+heading = "207.3 deg"
+acceleration = "0.02619 m/s^2"
+"""
+
+SHAPES = {          # name: (start latitude, duration, output step, segments)
+    "spiral": ("45 deg", "40 min", "1 s",
+               '[[mission.segments]]\nduration = "40 min"\nspeed = "120 m/s"\n'
+               'heading = "0 deg"\nturn_rate = "1 deg/s"\nclimb_rate = "1 m/s"\n'),
+    "fast turns at 80 N": ("80 deg", "40 min", "1 s",
+                           '[[mission.segments]]\nduration = "20 min"\nspeed = "250 m/s"\n'
+                           'heading = "10 deg"\nturn_rate = "3 deg/s"\n'
+                           '[[mission.segments]]\nduration = "20 min"\nspeed = "250 m/s"\n'
+                           'heading = "0 deg"\nturn_rate = "-0.5 deg/s"\n'),
+    # without the probes' margin, a part between two probes reached 1.036 of its allowance
+    # here (the probes 0.982)
+    "turns, slowing, climbing at 14 N": ("13.61 deg", "2400 s", "2 s", REVIEWED_TURNS),
 }
 
 
 def test_parts_the_probes_let_through_meet_the_allowance(tmp_path, monkeypatch):
-    # A long piece far over its allowance is cut into parts predicted from a probe of its own;
-    # when the first, middle and last parts meet the allowance the others are taken unjudged.
-    # Judged afterwards, one by one, every part meets it too.
+    # A long stretch far over its allowance is cut into parts predicted from probes of its
+    # own parts; when every fourth part and the last pass the probe (with a margin) the parts
+    # between are taken unjudged. Each piece ``propagate`` cuts (before the cuts at the share
+    # times), judged afterwards one by one against its stretch's references, meets it.
     from budget.engine import covariance
 
-    judged_candidates = []
-    original = covariance.piece_errors
+    judged_candidates: list[int] = []
+    cut: list = []
+    judge_pieces, cut_at = covariance.piece_errors, covariance.cut_at
 
     def counting(samples, lengths, references, with_inner=True):
         judged_candidates.append(len(lengths))
-        return original(samples, lengths, references, with_inner)
+        return judge_pieces(samples, lengths, references, with_inner)
 
-    for name, segments in SHAPES.items():
-        latitude = "80 deg" if "80 N" in name else "45 deg"
+    def capturing(pieces, *args, **options):
+        cut.append(pieces)
+        return cut_at(pieces, *args, **options)
+
+    for name, (latitude, duration, step, segments) in SHAPES.items():
         path = tmp_path / "shape.toml"
-        path.write_text(f'title = "{name}"\n[mission]\nduration = "40 min"\n'
-                        f'output_step = "1 s"\nstart = {{ latitude = "{latitude}", '
-                        f'longitude = "10 deg", altitude = "2 km" }}\n{segments}{SENSORS}')
+        path.write_text(f'title = "{name}"\n[mission]\nduration = "{duration}"\n'
+                        f'output_step = "{step}"\nstart = {{ latitude = "{latitude}", '
+                        f'longitude = "10 deg", altitude = "12 km" }}\n{segments}{SENSORS}')
         spec = load_spec(str(path))
         trajectory = nominal_trajectory(spec)
         model = build_model(spec, trajectory)
-        end = spec.mission.duration
+        times, share_times, _ = time_grids(spec)
         judged_candidates.clear()
+        cut.clear()
         monkeypatch.setattr(covariance, "piece_errors", counting)
+        monkeypatch.setattr(covariance, "cut_at", capturing)
+        propagate_model(model, times, share_times)
+        monkeypatch.setattr(covariance, "piece_errors", judge_pieces)
+        monkeypatch.setattr(covariance, "cut_at", cut_at)
+        varying = [p for p in cut[0] if p.samples is not None]
+        if name == "spiral":
+            assert sum(judged_candidates) < 0.5 * len(varying)     # most parts unjudged
         noise = model.G @ model.Qc @ model.G.T
-        judge = covariance.covariance_references(model.F_series, noise, model.P0)
-        pieces = covariance.constant_pieces(model.F_series, 0.0, end, trajectory.segment_times,
-                                            references=judge, interpolated=True)
-        monkeypatch.setattr(covariance, "piece_errors", original)
-        varying = [p for p in pieces if p.samples is not None]
-        assert sum(judged_candidates) < 0.5 * len(varying), name   # most parts unjudged
-        bounds = covariance.stretches(0.0, end, trajectory.segment_times)
-        references = judge(bounds)
+        jumps = [(t, J) for t, J in model.jumps if times[0] < t < times[-1]]
+        grid = (float(np.min(np.diff(times))), float(np.median(np.diff(share_times))))
+        bounds = covariance.stretches(0.0, float(times[-1]),
+                                      (*trajectory.segment_times, *(t for t, _ in jumps)),
+                                      grid=grid)
+        references = covariance.covariance_references(model.F_series, noise, model.P0,
+                                                      jumps)(bounds)
         starts = np.array([p.start for p in varying])
         lengths = np.array([p.end - p.start for p in varying])
         stretch = np.searchsorted(bounds[:, 0], starts, side="right") - 1
-        errors, _ = covariance.piece_errors(np.array([p.samples for p in varying]), lengths,
-                                            references[stretch], False)
+        errors, _ = judge_pieces(np.array([p.samples for p in varying]), lengths,
+                                 references[stretch], False)
         allowance = covariance.DEFAULT_TOLERANCE * lengths / covariance.HORIZON
-        assert np.all(errors <= allowance), f"{name}: {np.max(errors / allowance):.2f}"
+        assert np.all(errors <= allowance), f"{name}: {np.max(errors / allowance):.3f}"

@@ -58,6 +58,11 @@ MAX_PROBED_PARTS = 1024
 PROBE_STRIDE = 4
 """Every how many parts of a probed piece one is probed at its own length [-]."""
 
+PROBE_MARGIN = 1.15
+"""Margin by which the probes of a stretch's parts must meet the allowance for the parts
+between them to be taken unjudged [-]: between two probes four parts apart the error was
+found 5 % above the worse of them."""
+
 PROBE_ROUNDS = 2
 """Rounds of probing a piece's parts before they are left to be judged one by one [-]."""
 
@@ -304,36 +309,37 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
 def _probed_parts(F_series: FSeries, spans: np.ndarray, parts: np.ndarray,
                   references: np.ndarray, tolerance: float
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """The parts each of the pieces ``spans`` (K, 2) [s] is cut into, from probes of its own.
+    """The parts each of the stretches ``spans`` (K, 2) [s] is cut into, from probes of its own.
 
-    Far from the asymptotic h^5 regime (long pieces, fast turns) the prediction from the whole
-    piece is too optimistic. The piece's first part at the predicted ``parts`` (K,) is probed,
-    and parts of the probe's length / ratio^(1/4) (with PARTS_MARGIN) meet the allowance
-    where the h^5 rule holds. Every PROBE_STRIDE-th of those parts, and the last, is then
-    probed at its own length; where one fails, the parts are predicted again from the worst
-    probe and probed again (PROBE_ROUNDS in all). Returns the parts (K,) and whether all the
-    last probes meet the allowance (K,) bool: then the parts between them do too (a stretch
-    lies inside one segment, where the rates are constant and the error varies along it on
-    the scale of the turn, which spans many parts) and need no judging of their own.
+    Far from the asymptotic h^5 regime (long stretches, fast turns) the prediction from the
+    whole stretch is too optimistic. The stretch's first part at the predicted ``parts`` (K,)
+    is probed, and parts of the probe's length / ratio^(1/4) (with PARTS_MARGIN) meet the
+    allowance where the h^5 rule holds. Every PROBE_STRIDE-th of those parts, and the last, is
+    then probed at its own length; where one fails, the parts are predicted again from the
+    worst probe and probed again (PROBE_ROUNDS in all). Returns the parts (K,) and whether
+    every last probe met the allowance with PROBE_MARGIN to spare (K,) bool: then the parts
+    between them meet it too (a stretch lies inside one segment, where the rates are constant
+    and the error varies along it on the scale of the turn, which spans many parts) and need
+    no judging of their own. A ratio that is not finite counts as failed.
     """
     starts, lengths = spans[:, 0], spans[:, 1] - spans[:, 0]
     worst = _ratios(F_series, starts, lengths / parts, references, tolerance)
     counts, passed = parts.astype(int), np.zeros(len(spans), dtype=bool)
     for _ in range(PROBE_ROUNDS):
         again = np.flatnonzero(~passed)
-        counts[again] = np.clip(np.ceil(PARTS_MARGIN * counts[again] * worst[again] ** 0.25),
-                                2, MAX_PROBED_PARTS)
+        growth = np.ceil(PARTS_MARGIN * counts[again] * np.nan_to_num(worst[again], nan=np.inf,
+                                                                      posinf=np.inf) ** 0.25)
+        counts[again] = np.clip(growth, 2, MAX_PROBED_PARTS)
         part = lengths[again] / counts[again]
-        owner = np.concatenate([np.full(len(range(0, c, PROBE_STRIDE)) + 1, k) for k, c in
-                                enumerate(counts[again].tolist())])
-        index = np.concatenate([[*range(0, c, PROBE_STRIDE), c - 1]
-                                for c in counts[again].tolist()])
+        probes = [sorted({*range(0, c, PROBE_STRIDE), c - 1}) for c in counts[again].tolist()]
+        owner = np.repeat(np.arange(len(again)), [len(p) for p in probes])
+        index = np.concatenate(probes)
         ratios = _ratios(F_series, starts[again][owner] + index * part[owner], part[owner],
                          references[again][owner], tolerance)
         round_worst = np.zeros(len(again))
-        np.maximum.at(round_worst, owner, ratios)
+        np.maximum.at(round_worst, owner, np.where(np.isfinite(ratios), ratios, np.inf))
         worst[again] = round_worst
-        passed[again] = round_worst <= 1.0
+        passed[again] = round_worst * PROBE_MARGIN <= 1.0
         if passed.all():
             break
     return counts, passed
@@ -384,7 +390,10 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
     ``F_series``. With ``G_series`` (times -> (N, n, m)) each piece carries its own G, the
     mean of G at its Gauss points (the error estimates judge F alone). With ``interpolated``
     the outputs inside a piece are not judged here: each piece where F varies keeps its
-    samples, and ``propagate`` interpolates the outputs inside it (``budget.engine.hermite``).
+    samples, and ``propagate`` interpolates the outputs inside it (``budget.engine.hermite``);
+    a piece that fails is cut into the parts its end error predicts, and a stretch predicted to
+    need PROBE_PARTS or more is cut by probes of its own parts instead (``_probed_parts``),
+    whose passing parts are accepted without being judged one by one.
     """
     bounds = stretches(start, end, breakpoints, max_piece, grid)
     outputs = np.unique(np.asarray(outputs, dtype=float))
@@ -420,7 +429,7 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
                           where=allowance > 0)
         parts = np.where(interpolated & (ratio < np.inf),
                          np.clip(np.ceil(PARTS_MARGIN * ratio ** 0.25), 2, MAX_PARTS), 2)
-        probed = np.flatnonzero(~good & (parts >= PROBE_PARTS) & first_level)
+        probed = np.flatnonzero(interpolated & first_level & ~good & (parts >= PROBE_PARTS))
         verified = np.zeros(len(level), dtype=bool)
         if len(probed):
             parts[probed], verified[probed] = _probed_parts(

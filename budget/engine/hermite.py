@@ -29,8 +29,9 @@ ORDER = 3
 """Highest derivative of P taken at each end for the values (septic Hermite) [-]."""
 
 ESTIMATE_ORDERS = {ORDER + 1: ORDER - 1, ORDER + 2: ORDER + 1}
-"""The Hermite order the septic is judged against, by the number of P's derivatives given at
-each end (P itself included): the quintic from four, the degree-9 polynomial from five."""
+"""The Hermite polynomial the septic is judged against, by how many rows of data each end
+gives (P and its derivatives, P itself included) -> the highest derivative that polynomial
+takes: four rows -> 2 (the quintic), five rows -> 4 (degree 9)."""
 
 
 def _hermite_basis(order: int) -> np.ndarray:
