@@ -348,11 +348,15 @@ def _probed_parts(F_series: FSeries, spans: np.ndarray, parts: np.ndarray,
 def _ratios(F_series: FSeries, starts: np.ndarray, lengths: np.ndarray, references: np.ndarray,
             tolerance: float) -> np.ndarray:
     """End error over allowance (K,) of the pieces [starts, starts + lengths] [s]."""
-    at = starts[:, None] + _SAMPLES * lengths[:, None]
-    values = F_series(at.ravel())
-    samples = values.reshape((len(starts), len(_SAMPLES), *values.shape[1:]))
-    end_error, _ = piece_errors(samples, lengths, references, False)
+    end_error, _ = piece_errors(_sampled(F_series, starts, lengths), lengths, references, False)
     return end_error / (tolerance * lengths / HORIZON)
+
+
+def _sampled(series: FSeries, starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """F (or G) at the five samples of each of the pieces [starts, starts + lengths] [s]:
+    (K, 5, ...), in one call of the series."""
+    values = series((starts[:, None] + _SAMPLES * lengths[:, None]).ravel())
+    return values.reshape((len(starts), len(_SAMPLES), *values.shape[1:]))
 
 
 def _magnus(gauss: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -405,11 +409,8 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
     while level:
         spans = np.array([(a, b) for a, b, _ in level])
         lengths = spans[:, 1] - spans[:, 0]
-        at = spans[:, :1] + _SAMPLES * lengths[:, None]
-        values = F_series(at.ravel())
-        samples = values.reshape((len(level), len(_SAMPLES), *values.shape[1:]))
-        g_samples = None if G_series is None else \
-            G_series(at.ravel()).reshape((len(level), len(_SAMPLES), len(values[0]), -1))
+        samples = _sampled(F_series, spans[:, 0], lengths)
+        g_samples = None if G_series is None else _sampled(G_series, spans[:, 0], lengths)
         end_error, inner_error = piece_errors(
             samples, lengths, judged[[k for _, _, k in level]], not interpolated)
         if interpolated:
@@ -455,12 +456,10 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
         level, first_level = following, False
     if trusted:
         spans = np.array([(a, b) for a, b, _ in trusted])
-        at = (spans[:, :1] + _SAMPLES * (spans[:, 1:] - spans[:, :1])).ravel()
-        values = F_series(at)
-        g_samples = None if G_series is None else \
-            G_series(at).reshape((len(spans), len(_SAMPLES), len(values[0]), -1))
-        accepted += _magnus_pieces(spans.tolist(), values.reshape(
-            (len(spans), len(_SAMPLES), *values.shape[1:])), g_samples, interpolated)
+        starts, lengths = spans[:, 0], spans[:, 1] - spans[:, 0]
+        accepted += _magnus_pieces(
+            spans.tolist(), _sampled(F_series, starts, lengths),
+            None if G_series is None else _sampled(G_series, starts, lengths), interpolated)
     accepted.sort(key=lambda piece: piece.start)
     merged = [accepted[0]]
     for piece in accepted[1:]:
@@ -1094,11 +1093,9 @@ def cut_at(pieces: Sequence[Piece], times: np.ndarray, F_series: FSeries,
     if not parts:
         return tuple(pieces)
     spans = np.array(parts)
-    at = (spans[:, :1] + _SAMPLES * (spans[:, 1:] - spans[:, :1])).ravel()
-    values = F_series(at)
-    samples = values.reshape((len(parts), len(_SAMPLES), *values.shape[1:]))
-    g = None if G_series is None else \
-        G_series(at).reshape((len(parts), len(_SAMPLES), values.shape[1], -1))
+    starts, lengths = spans[:, 0], spans[:, 1] - spans[:, 0]
+    samples = _sampled(F_series, starts, lengths)
+    g = None if G_series is None else _sampled(G_series, starts, lengths)
     replaced: dict[int, list[Piece]] = {}
     for k, piece in zip(owner, _magnus_pieces(parts, samples, g, True)):
         replaced.setdefault(k, []).append(piece)
