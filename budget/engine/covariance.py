@@ -534,14 +534,6 @@ def _magnus_pieces(spans: Sequence[tuple[float, float]], samples: np.ndarray,
     return pieces
 
 
-def _magnus_piece(start: float, end: float, samples: np.ndarray,
-                  g_samples: np.ndarray | None = None, keep_samples: bool = False) -> Piece:
-    """The piece of [start, end] [s] from F at its five samples (5, n, n): one of
-    ``_magnus_pieces``."""
-    return _magnus_pieces([(start, end)], samples[None],
-                          None if g_samples is None else g_samples[None], keep_samples)[0]
-
-
 Jumps = Sequence[tuple[float, np.ndarray]]
 """Instantaneous linear maps of the state: (time [s], J (n, n)), x <- J x at that time."""
 
@@ -1025,11 +1017,12 @@ def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
     if error.max() <= tolerance or depth >= MAX_HALVINGS:
         return values
     middle = 0.5 * (piece.start + piece.end)
-    halves = []
-    for a, b in ((piece.start, middle), (middle, piece.end)):
-        sample_at = a + _SAMPLES * (b - a)
-        g = None if G_series is None else G_series(sample_at)
-        halves.append(_magnus_piece(a, b, F_series(sample_at), g, keep_samples=True))
+    starts = np.array([piece.start, middle])
+    lengths = np.array([middle - piece.start, piece.end - middle])
+    halves = _magnus_pieces(((piece.start, middle), (middle, piece.end)),
+                            _sampled(F_series, starts, lengths),
+                            None if G_series is None else _sampled(G_series, starts, lengths),
+                            keep_samples=True)
     phi, phi_t, qd = cache.step_of(halves[0], middle - piece.start)
     P_middle = phi @ P_start @ phi_t + qd
     P_middle = 0.5 * (P_middle + P_middle.T)
