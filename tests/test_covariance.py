@@ -182,3 +182,17 @@ def test_sources_seen_through_rows_equal_the_full_matrices_seen_through_them(mon
         total = np.einsum("an,knm,bm->kab", rows, full.P[::2], rows)
         assert np.allclose(seen.source_P.sum(axis=1), total, rtol=1e-9, atol=0)
     assert runs == [120]             # the constant F's whole run, projected
+
+
+def test_a_subdivision_that_never_converges_stops_with_an_error(monkeypatch):
+    # an error measure that never shrinks (every part fails at every level) would cut down to
+    # the 1 ms floor in ever more parts; the level that would exceed the memory bound stops it
+    from budget.engine import covariance
+
+    def failing(samples, lengths, references, with_inner=True):
+        return np.full(len(lengths), 1e6), np.zeros(len(lengths))
+
+    monkeypatch.setattr(covariance, "piece_errors", failing)
+    monkeypatch.setattr(covariance, "MAX_CANDIDATES", 5 * 9 * 8 * 5000)    # 5000 of 3 states
+    with pytest.raises(RuntimeError, match="do not converge"):
+        constant_pieces(schuler_toy, 0.0, 1800.0, interpolated=True)

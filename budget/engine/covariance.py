@@ -46,6 +46,12 @@ its largest instead, as one whose variance is zero [-]."""
 MIN_PIECE = 1e-3
 """Shortest piece the subdivision goes down to, at a jump of F [s]."""
 
+MAX_CANDIDATES = 2**31
+"""Most bytes of F samples one level of candidate pieces may take [B] (2 GiB: about 70 000
+candidates of 27 states, nearly three times the 25 935 that 72 h of a 3 deg/s spiral judges
+at once); beyond it the subdivision is not converging, and it stops with an error instead of
+exhausting memory."""
+
 PARTS_MARGIN = 1.15
 """Margin on the predicted number of parts of a piece whose end error is too large [-]."""
 
@@ -409,6 +415,10 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
     while level:
         spans = np.array([(a, b) for a, b, _ in level])
         lengths = spans[:, 1] - spans[:, 0]
+        states = len(judged[0, 0])
+        if len(level) * len(_SAMPLES) * states**2 * 8 > MAX_CANDIDATES:
+            raise RuntimeError(f"the pieces do not converge: {len(level)} candidates between "
+                               f"{spans[0, 0]:g} s and {spans[-1, 1]:g} s")
         samples = _sampled(F_series, spans[:, 0], lengths)
         g_samples = None if G_series is None else _sampled(G_series, spans[:, 0], lengths)
         end_error, inner_error = piece_errors(
