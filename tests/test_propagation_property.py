@@ -146,20 +146,26 @@ def test_parts_the_probes_let_through_meet_the_allowance(tmp_path, monkeypatch):
     # A long stretch far over its allowance is cut into parts predicted from probes of its
     # own parts; when every fourth part and the last pass the probe (with a margin) the parts
     # between are taken unjudged. Each piece ``propagate`` cuts (before the cuts at the share
-    # times), judged afterwards one by one against its stretch's references, meets it.
+    # times), judged afterwards one by one against the references of its stretch (the
+    # stretches and references that call of ``constant_pieces`` used), meets it.
+    import inspect
+
     from budget.engine import covariance
 
     judged_candidates: list[int] = []
-    cut: list = []
-    judge_pieces, cut_at = covariance.piece_errors, covariance.cut_at
+    calls: list = []
+    judge_pieces, cut_pieces = covariance.piece_errors, covariance.constant_pieces
 
     def counting(samples, lengths, references, with_inner=True):
         judged_candidates.append(len(lengths))
         return judge_pieces(samples, lengths, references, with_inner)
 
-    def capturing(pieces, *args, **options):
-        cut.append(pieces)
-        return cut_at(pieces, *args, **options)
+    def capturing(*args, **options):
+        pieces = cut_pieces(*args, **options)
+        bound = inspect.signature(cut_pieces).bind(*args, **options)
+        bound.apply_defaults()
+        calls.append((bound.arguments, pieces))
+        return pieces
 
     for name, (latitude, duration, step, segments) in SHAPES.items():
         path = tmp_path / "shape.toml"
@@ -167,31 +173,26 @@ def test_parts_the_probes_let_through_meet_the_allowance(tmp_path, monkeypatch):
                         f'output_step = "{step}"\nstart = {{ latitude = "{latitude}", '
                         f'longitude = "10 deg", altitude = "12 km" }}\n{segments}{SENSORS}')
         spec = load_spec(str(path))
-        trajectory = nominal_trajectory(spec)
-        model = build_model(spec, trajectory)
+        model = build_model(spec, nominal_trajectory(spec))
         times, share_times, _ = time_grids(spec)
         judged_candidates.clear()
-        cut.clear()
+        calls.clear()
         monkeypatch.setattr(covariance, "piece_errors", counting)
-        monkeypatch.setattr(covariance, "cut_at", capturing)
+        monkeypatch.setattr(covariance, "constant_pieces", capturing)
         propagate_model(model, times, share_times)
         monkeypatch.setattr(covariance, "piece_errors", judge_pieces)
-        monkeypatch.setattr(covariance, "cut_at", cut_at)
-        varying = [p for p in cut[0] if p.samples is not None]
+        monkeypatch.setattr(covariance, "constant_pieces", cut_pieces)
+        (used, pieces), = calls
+        varying = [p for p in pieces if p.samples is not None]
         if name == "spiral":
             assert sum(judged_candidates) < 0.5 * len(varying)     # most parts unjudged
-        noise = model.G @ model.Qc @ model.G.T
-        jumps = [(t, J) for t, J in model.jumps if times[0] < t < times[-1]]
-        grid = (float(np.min(np.diff(times))), float(np.median(np.diff(share_times))))
-        bounds = covariance.stretches(0.0, float(times[-1]),
-                                      (*trajectory.segment_times, *(t for t, _ in jumps)),
-                                      grid=grid)
-        references = covariance.covariance_references(model.F_series, noise, model.P0,
-                                                      jumps)(bounds)
+        bounds = covariance.stretches(used["start"], used["end"], used["breakpoints"],
+                                      used["max_piece"], used["grid"])
+        references = used["references"](bounds)
         starts = np.array([p.start for p in varying])
         lengths = np.array([p.end - p.start for p in varying])
         stretch = np.searchsorted(bounds[:, 0], starts, side="right") - 1
         errors, _ = judge_pieces(np.array([p.samples for p in varying]), lengths,
                                  references[stretch], False)
-        allowance = covariance.DEFAULT_TOLERANCE * lengths / covariance.HORIZON
+        allowance = used["tolerance"] * lengths / covariance.HORIZON
         assert np.all(errors <= allowance), f"{name}: {np.max(errors / allowance):.3f}"
