@@ -100,3 +100,37 @@ def test_segment_boundaries_and_constant_stretches():
     assert not trajectory.is_constant_between(50.0, 150.0)
     assert not trajectory.is_constant_between(350.0, 450.0)
     assert set(trajectory.segment_times) <= set(trajectory.times)
+
+
+@pytest.mark.parametrize("segments, latitude, step", [
+    ([Segment(1200.0, 120.0, 10 * DEG, climb_rate=1.0, turn_rate=1 * DEG)], 45.0, 1.0),
+    ([Segment(300.0, 300.0, 200 * DEG, climb_rate=-20.0, turn_rate=-12 * DEG,
+              acceleration=-0.5)], 84.0, 10.0),
+    ([Segment(270.0, 230.0, 45 * DEG), Segment(30.0, 230.0, 45 * DEG, turn_rate=3 * DEG),
+      Segment(500.0, 80.0, 135 * DEG, acceleration=0.2)], -70.0, 1.0),
+])
+def test_turning_legs_follow_eq_2_integrated_independently(segments, latitude, step):
+    """Turns (and short straight legs) are integrated by collocation: at every node the
+    position agrees with eq. (2) integrated at rtol 1e-13 by solve_ivp, leg by leg from the
+    leg's own start (within 2e-12 rad, about 1e-5 m)."""
+    from scipy.integrate import solve_ivp
+
+    flight = mission(segments, latitude, 2000.0)
+    trajectory = build_trajectory(flight, step=step)
+    position = [flight.start.latitude, flight.start.longitude]
+    for leg, (t0, t1) in enumerate(zip(trajectory.segment_times[:-1],
+                                       trajectory.segment_times[1:])):
+        nodes = trajectory.times[(trajectory.times >= t0) & (trajectory.times <= t1)]
+        legs = np.full(1, leg)
+
+        def rate(t, y, legs=legs, leg=leg, t0=t0):
+            velocity = trajectory.leg_velocity(legs, np.array([t]))[0]
+            altitude = trajectory.segment_altitudes[leg] + segments[leg].climb_rate * (t - t0)
+            return position_rate(velocity, y[0], altitude)[:2]
+
+        reference = solve_ivp(rate, (t0, t1), position, method="DOP853", t_eval=nodes,
+                              rtol=1e-13, atol=1e-16)
+        inside = np.isin(trajectory.times, nodes)
+        assert np.abs(trajectory.latitude[inside] - reference.y[0]).max() < 2e-12
+        assert np.abs(trajectory.longitude[inside] - reference.y[1]).max() < 2e-12
+        position = [trajectory.latitude[inside][-1], trajectory.longitude[inside][-1]]

@@ -421,8 +421,12 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
                                f"{spans[0, 0]:g} s and {spans[-1, 1]:g} s")
         samples = _sampled(F_series, spans[:, 0], lengths)
         g_samples = None if G_series is None else _sampled(G_series, spans[:, 0], lengths)
-        end_error, inner_error = piece_errors(
-            samples, lengths, judged[[k for _, _, k in level]], not interpolated)
+        end_error, inner_error = np.zeros(len(level)), np.zeros(len(level))
+        varies = np.flatnonzero(~np.all(samples == samples[:, :1], axis=(1, 2, 3)))
+        if len(varies):                 # five equal samples: no error (Magnus gives F itself)
+            end_error[varies], inner_error[varies] = piece_errors(
+                samples[varies], lengths[varies], judged[[level[i][2] for i in varies]],
+                not interpolated)
         if interpolated:
             inside = np.zeros(len(level), dtype=bool)
         elif len(outputs):

@@ -7,7 +7,9 @@ the geodetic trihedron is ``(s sin psi, s cos psi, climb_rate)``; latitude and l
 block 2 (eq. 2) on the ellipsoid (a constant heading is a rhumb line); the specific force is
 block 1 (eq. 1) solved for the accelerometer readings. Altitude, velocity and specific force are
 analytic in time; latitude and longitude are integrated on a grid that contains every segment
-boundary and are interpolated between nodes by cubic Hermite polynomials with the exact slopes
+boundary (by four-point Gauss collocation in turns and on short legs, all nodes of a leg at
+once; by an adaptive integrator on long straight legs, which it crosses in long steps) and are
+interpolated between nodes by cubic Hermite polynomials with the exact slopes
 of eq. (2), so ``Trajectory.at`` is accurate between nodes too.
 
 At a boundary time the later segment applies (velocity may jump there); at the mission end the
@@ -236,7 +238,10 @@ def _integrate_position(shell: Trajectory, start: StartPoint, step: float):
                     speed * math.sin(heading) / (prime * math.cos(y[0])))
 
         stopped = False
-        if t1 > t0:
+        collocated = _collocated(nodes, position, shell.legs[index], t0, altitude0, shell.earth)
+        if collocated is not None:
+            values = collocated
+        elif t1 > t0:
             solution = solve_ivp(rhs, (t0, t1), position, method="DOP853", t_eval=nodes,
                                  rtol=1e-12, atol=1e-15, events=_at_pole)
             if solution.status < 0:
@@ -256,6 +261,94 @@ def _integrate_position(shell: Trajectory, start: StartPoint, step: float):
         if stopped:
             break
     return np.concatenate(times), np.concatenate(latitude), np.concatenate(longitude)
+
+
+COLLOCATION = np.polynomial.legendre.leggauss(4)
+"""Gauss-Legendre nodes and weights on [-1, 1] of the position integration (order 8)."""
+
+TURN_PER_PART = 0.5
+"""Most heading turned over one collocation interval [rad]: the interval's relative error is
+then about 2e-12 (four-point Gauss integrates a sinusoid turning by x over the interval with
+a relative error of about x^8 (4!)^4 / (9 (8!)^3) = 5.6e-10 x^8)."""
+
+STRAIGHT_NODES = 1000
+"""Most nodes of a straight leg integrated by collocation [-]: on longer ones the adaptive
+integrator, whose steps there are long, is cheaper."""
+
+COLLOCATION_CHANGE = 1e-15
+"""Largest change of latitude [rad] between two fixed-point sweeps at which they stop."""
+
+COLLOCATION_SWEEPS = 40
+"""Most fixed-point sweeps before the leg is left to the adaptive integrator."""
+
+
+def _collocation_matrix() -> np.ndarray:
+    """A (4, 4): the integral from an interval's start to its node i of the Lagrange
+    polynomial through the nodes that is 1 at node j, per unit length."""
+    nodes = 0.5 * (COLLOCATION[0] + 1.0)
+    rows = []
+    for j in range(len(nodes)):
+        basis = np.polynomial.polynomial.polyfit(nodes, np.eye(len(nodes))[j], len(nodes) - 1)
+        rows.append(np.polynomial.polynomial.polyval(
+            nodes, np.polynomial.polynomial.polyint(basis)))
+    return np.array(rows).T
+
+
+_FRACTIONS = 0.5 * (COLLOCATION[0] + 1.0)
+_WEIGHTS = 0.5 * COLLOCATION[1]
+_INTEGRALS_TO_NODES = _collocation_matrix()
+
+
+def _collocated(nodes: np.ndarray, position: np.ndarray, leg: np.ndarray, t0: float,
+                altitude0: float, earth: Earth) -> np.ndarray | None:
+    """Latitude and longitude (N, 2) [rad] at the ``nodes`` [s] of one leg from ``position``
+    at nodes[0], by four-point Gauss-Legendre collocation (order 8) on every interval between
+    nodes, cut into parts turning at most TURN_PER_PART: eq. (2)'s latitude rate depends on
+    the latitude only through the radius of curvature, so fixed-point sweeps over the whole
+    leg at once converge in a few (each gains a factor of about the leg's duration times
+    1e-7/s); the longitude then follows by quadrature. None where the leg reaches
+    POLE_STOP or the sweeps do not settle, and on a straight leg of more than STRAIGHT_NODES
+    nodes: the adaptive integrator takes it. A leg
+    without motion keeps its position."""
+    if len(nodes) < 2:
+        return None
+    speed0, heading0, climb, turn, accel = (float(x) for x in leg)
+    if speed0 == 0.0 and accel == 0.0:
+        return np.tile(np.asarray(position, dtype=float), (len(nodes), 1))
+    if turn == 0.0 and len(nodes) > STRAIGHT_NODES:
+        return None
+    gaps = np.diff(nodes)
+    parts = np.maximum(1, np.ceil(abs(turn) * gaps / TURN_PER_PART)).astype(int)
+    lengths = np.repeat(gaps / parts, parts)                                    # (E,)
+    edges = np.concatenate([[nodes[0]], nodes[0] + np.cumsum(lengths)])
+    at_node = np.concatenate([[0], np.cumsum(parts)])
+    edges[at_node] = nodes                                       # the nodes exactly
+    lengths = np.diff(edges)
+    tau = edges[:-1, None] + _FRACTIONS * lengths[:, None] - t0                 # (E, 4)
+    speed, heading = speed0 + accel * tau, heading0 + turn * tau
+    north, east, altitude = speed * np.cos(heading), speed * np.sin(heading), altitude0 + climb * tau
+
+    def along(rate: np.ndarray, start: float) -> tuple[np.ndarray, np.ndarray]:
+        """The integral of ``rate`` (E, 4) from ``start``: at the edges and at the nodes."""
+        at_edges = start + np.concatenate([[0.0], np.cumsum((rate @ _WEIGHTS) * lengths)])
+        return at_edges, at_edges[:-1, None] + (rate @ _INTEGRALS_TO_NODES.T) * lengths[:, None]
+
+    latitude = np.full(tau.shape, float(position[0]))
+    for _ in range(COLLOCATION_SWEEPS):
+        lat_edges, swept = along(north / radii(latitude, altitude, earth)[0], position[0])
+        change = np.abs(swept - latitude).max()
+        latitude = swept
+        if change <= COLLOCATION_CHANGE:
+            break
+    else:
+        return None
+    lat_edges, latitude = along(north / radii(latitude, altitude, earth)[0], position[0])
+    if not (np.all(np.isfinite(latitude)) and np.abs(latitude).max() < POLE_STOP
+            and np.abs(lat_edges).max() < POLE_STOP):
+        return None
+    prime = radii(latitude, altitude, earth)[1]
+    lon_edges, _ = along(east / (prime * np.cos(latitude)), position[1])
+    return np.stack([lat_edges[at_node], lon_edges[at_node]], axis=-1)
 
 
 def _at_pole(t: float, y: np.ndarray, *_) -> float:
