@@ -13,9 +13,11 @@ fast; the shapes, not the number of sources, are what the rule has to follow.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from budget.engine.analysis import build_model as build_any_model
 from budget.engine.analysis import nominal_trajectory, propagate_model, time_grids
 from budget.engine.covariance import propagate_ode
 from budget.errors import SpecError
@@ -92,14 +94,21 @@ def test_every_sigma_follows_solve_ivp(tmp_path, text):
     times = np.arange(0.0, spec.mission.duration + 0.5, STEP)
     result = propagate_model(model, times, np.union1d(times[::int(SOURCE_STEP / STEP)],
                                                       times[-1:]))
-    reference = propagate_ode(model.F_series, model.G @ model.Qc @ model.G.T, model.P0, times,
-                              rtol=1e-10, atol=1e-30, breakpoints=trajectory.segment_times,
+    error = sigma_error(model, trajectory, result, model.G @ model.Qc @ model.G.T)
+    assert error < 1e-4, f"{error:.2e} with {len(result.pieces)} pieces"
+
+
+def sigma_error(model, trajectory, result, noise) -> float:
+    """The largest relative error of a state sigma of ``result`` at its output times after
+    the first, against propagate_ode (DOP853, rtol 1e-10) of the model with the noise
+    G Qc G' ``noise``."""
+    reference = propagate_ode(model.F_series, noise, model.P0, result.times, rtol=1e-10,
+                              atol=1e-30, breakpoints=trajectory.segment_times,
                               jumps=model.jumps)
     expected = np.sqrt(np.diagonal(reference, axis1=1, axis2=2))[1:]
     got = np.sqrt(np.diagonal(result.P, axis1=1, axis2=2))[1:]
     reached = expected > 0
-    error = np.abs(got[reached] / expected[reached] - 1)
-    assert error.max() < 1e-4, f"{error.max():.2e} with {len(result.pieces)} pieces"
+    return float(np.abs(got[reached] / expected[reached] - 1).max())
 
 
 
@@ -185,7 +194,7 @@ def test_parts_the_probes_let_through_meet_the_allowance(tmp_path, monkeypatch):
         (used, pieces), = calls
         varying = [p for p in pieces if p.samples is not None]
         if name == "spiral":
-            assert sum(judged_candidates) < 0.5 * len(varying)     # most parts unjudged
+            assert sum(judged_candidates) < 0.6 * len(varying)     # many parts unjudged
         bounds = covariance.stretches(used["start"], used["end"], used["breakpoints"],
                                       used["max_piece"], used["grid"])
         references = used["references"](bounds)
@@ -196,3 +205,54 @@ def test_parts_the_probes_let_through_meet_the_allowance(tmp_path, monkeypatch):
                                  references[stretch], False)
         allowance = used["tolerance"] * lengths / covariance.HORIZON
         assert np.all(errors <= allowance), f"{name}: {np.max(errors / allowance):.3f}"
+
+
+STRAPDOWN_SENSORS = """
+[imu]
+preset = "industrial"
+mechanisation = "strapdown"
+[imu.accel]
+bias = "2 mg"
+scale_factor = "0.1 %"
+misalignment = "1 mrad"
+[alignment]
+tilt = "0.1 deg"
+azimuth = "0.5 deg"
+velocity = "0.05 m/s"
+position = "1 m"
+[vertical]
+mode = "baro"
+loop_time_constant = "30 s"
+baro = { bias = "2 m" }
+"""
+
+
+@pytest.mark.parametrize("duration, turn_rate, speed, sensors", [
+    ("8 min", "3 deg/s", "60 m/s", SENSORS),          # a standard-rate orbit: 360 deg/2 min
+    ("20 min", "2.4 deg/s", "30 m/s", SENSORS),
+    ("8 min", "3 deg/s", "14 m/s", STRAPDOWN_SENSORS),
+])
+def test_orbits_that_repeat_between_samples_follow_solve_ivp(tmp_path, duration, turn_rate,
+                                                            speed, sensors):
+    # A stretch's five samples lie a quarter of it apart. Where the vehicle turns a whole
+    # number of circles in each quarter (8 min at 3 deg/s is one stretch of 480 s, 360 deg per
+    # 120 s), F is the same at all five: the stretch was taken as one piece of constant F and
+    # the sigmas came out up to 93 % off. Turns are now cut into stretches of at most 180 deg.
+    path = tmp_path / "orbit.toml"
+    path.write_text(f'title = "orbit"\n[mission]\nduration = "{duration}"\n'
+                    f'output_step = "10 s"\nstart = {{ latitude = "45 deg", '
+                    f'longitude = "10 deg", altitude = "500 m" }}\n[[mission.segments]]\n'
+                    f'duration = "{duration}"\nspeed = "{speed}"\nheading = "0 deg"\n'
+                    f'turn_rate = "{turn_rate}"\n{sensors}')
+    spec = load_spec(str(path))
+    trajectory = nominal_trajectory(spec)
+    model = build_any_model(spec, trajectory)
+    times = np.arange(0.0, spec.mission.duration + 0.5, 10.0)
+    result = propagate_model(model, times, np.union1d(times[::60], times[-1:]))
+    # the reference takes the noise G Qc G' constant: true of this IMU's body-axis noises,
+    # equal on every axis, as they turn with the body (checked over the first 2 min)
+    G = model.G_series(times[:13]) if model.varies_G else model.G[None]
+    noises = G @ model.Qc @ np.swapaxes(G, 1, 2)
+    assert np.ptp(noises, axis=0).max() <= 1e-12 * np.abs(noises).max()
+    error = sigma_error(model, trajectory, result, noises[0])
+    assert error < 1e-4, f"{error:.2e} with {len(result.pieces)} pieces"

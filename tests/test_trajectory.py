@@ -134,3 +134,16 @@ def test_turning_legs_follow_eq_2_integrated_independently(segments, latitude, s
         assert np.abs(trajectory.latitude[inside] - reference.y[0]).max() < 2e-12
         assert np.abs(trajectory.longitude[inside] - reference.y[1]).max() < 2e-12
         position = [trajectory.latitude[inside][-1], trajectory.longitude[inside][-1]]
+
+
+def test_breakpoints_cut_turns_into_equal_parts_of_at_most_the_turn_given():
+    segments = [Segment(100.0, 50.0, 0.0), Segment(480.0, 60.0, 0.0, turn_rate=3 * DEG),
+                Segment(45.0, 60.0, 0.0, turn_rate=-1 * DEG)]
+    trajectory = build_trajectory(mission(segments))
+    cuts = trajectory.breakpoints(math.pi / 2)
+    # 1440 deg in 480 s: 16 parts of 30 s; 45 deg needs no cut; the boundaries stay
+    np.testing.assert_allclose(cuts, [0.0, *np.linspace(100.0, 580.0, 17), 625.0], atol=1e-9)
+    # each part of the orbit turns by 90 deg: the velocity at its end is perpendicular
+    for t0, t1 in zip(cuts[1:17], cuts[2:18]):
+        start, end = trajectory.at(t0).velocity[:2], trajectory.at(t1 - 1e-9).velocity[:2]
+        assert start @ end == pytest.approx(0.0, abs=1e-6 * 60.0**2)

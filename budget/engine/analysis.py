@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from budget.engine.budget import budget_of
-from budget.engine.covariance import Propagation, propagate
+from budget.engine.covariance import MAX_STRETCH_TURN, Propagation, propagate
 from budget.engine.filter import aided_propagate, fix_times
 from budget.engine.limits import check_free_vertical, warnings_for
 from budget.engine.metrics import output_covariance, sigma_series
@@ -84,15 +84,17 @@ def propagate_model(model: ErrorModel, times: np.ndarray, source_times: np.ndarr
                     **options) -> Propagation:
     """:func:`budget.engine.covariance.propagate` of a model's matrices and sources along its
     trajectory (F may jump at segment boundaries, the state at velocity steps: model.jumps,
-    those inside ``times``); options: tolerance, max_piece, advance, source_rows."""
+    those inside ``times``; turns are cut every MAX_STRETCH_TURN of heading); options:
+    tolerance, max_piece, advance, source_rows."""
     jumps = tuple((t, J) for t, J in model.jumps if times[0] < t < times[-1])
+    breakpoints = tuple(model.trajectory.breakpoints(MAX_STRETCH_TURN))
     n = len(model.states)
     p0 = np.array([s.P0 for s in model.sources]).reshape(len(model.sources), n, n)
     return propagate(model.F_series, model.G, model.Qc, model.P0, p0,
                      np.array([s.qc for s in model.sources]).reshape(len(model.sources),
                                                                      len(model.inputs)),
                      times, source_times,
-                     breakpoints=tuple(model.trajectory.segment_times), jumps=jumps,
+                     breakpoints=breakpoints, jumps=jumps,
                      G_series=model.G_series if model.varies_G else None, **options)
 
 
@@ -116,11 +118,13 @@ def free_span(spec: Spec) -> float | None:
 def propagate_aided(gnss: GnssMeasurements, spec: Spec, times: np.ndarray,
                     source_times: np.ndarray, **options) -> Propagation:
     """:func:`budget.engine.filter.aided_propagate` of the aided model along its trajectory,
-    with the spec's fix times; options: tolerance, max_piece, advance, trace."""
+    with the spec's fix times, turns cut as in ``propagate_model``; options: tolerance,
+    max_piece, advance, trace."""
     model = gnss.model
     jumps = tuple((t, J) for t, J in model.jumps if times[0] < t < times[-1])
+    breakpoints = tuple(model.trajectory.breakpoints(MAX_STRETCH_TURN))
     return aided_propagate(gnss, fix_times(spec.aiding, spec.mission.duration), times,
-                           source_times, breakpoints=tuple(model.trajectory.segment_times),
+                           source_times, breakpoints=breakpoints,
                            jumps=jumps, **options)
 
 

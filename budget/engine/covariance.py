@@ -81,6 +81,16 @@ stretches are probed; the parts that still fail are cut by their own errors."""
 MAX_PIECE = 600.0
 """Longest piece the subdivision starts from, so that a periodic F cannot hide [s]."""
 
+MAX_STRETCH_TURN = np.pi
+"""Most heading a stretch the subdivision starts from may turn [rad] (the callers cut turns
+at ``Trajectory.breakpoints``): F varies with the heading, and five samples a quarter of a
+stretch apart see a turn of a multiple of 4 x 360 deg over it as no variation at all (an
+8 min standard-rate orbit, 3 deg/s, was once taken as one piece, its sigmas 93 % off). At
+180 deg the samples are 45 deg of heading apart: F holds the heading's first and second
+harmonics (a strapdown IMU's scale factors and misalignments pass C_bn twice), which such
+samples cannot mistake for none; only an eighth harmonic could alias. A limit of 90 deg
+cost the 1 deg/s spiral 15 % more time, 180 deg nothing measurable."""
+
 _SAMPLES = np.linspace(0.0, 1.0, 5) * np.array([1, 1, 1, 1, 1 - 1e-9])
 """Where a piece is sampled, as fractions of it: the last one just inside, since at a segment
 boundary the later segment applies."""

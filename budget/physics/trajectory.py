@@ -83,6 +83,17 @@ class Trajectory:
         after = np.searchsorted(self.segment_times, times, side="right") - 1
         return times, _kinematics(self, after, times)[0] - _kinematics(self, before, times)[0]
 
+    def breakpoints(self, max_turn: float) -> np.ndarray:
+        """The segment boundaries [s], and inside each turning segment the times that cut it
+        into equal parts turning by at most ``max_turn`` [rad] each."""
+        cuts = [self.segment_times]
+        for (t0, t1), turn in zip(zip(self.segment_times[:-1], self.segment_times[1:]),
+                                  self.legs[:, 3]):
+            parts = int(np.ceil(abs(turn) * (t1 - t0) / max_turn * (1 - 1e-12)))
+            if parts > 1:
+                cuts.append(np.linspace(t0, t1, parts + 1)[1:-1])
+        return np.unique(np.concatenate(cuts))
+
     def at(self, t: float) -> Nominal:
         """The nominal at mission time ``t`` [s], 0 <= t <= duration."""
         series = self.sample(np.array([float(t)]))
