@@ -5,6 +5,7 @@ import pytest
 
 from budget.engine.covariance import (
     DEFAULT_TOLERANCE,
+    Piece,
     check_covariance,
     column_noises,
     constant_pieces,
@@ -196,3 +197,30 @@ def test_a_subdivision_that_never_converges_stops_with_an_error(monkeypatch):
     monkeypatch.setattr(covariance, "MAX_CANDIDATES", 5 * 9 * 8 * 5000)    # 5000 of 3 states
     with pytest.raises(RuntimeError, match="do not converge"):
         constant_pieces(schuler_toy, 0.0, 1800.0, interpolated=True)
+
+
+def test_a_piece_with_its_own_G_takes_the_mean_noise_of_its_gauss_points():
+    # A noise input turning by 40 deg between the Gauss points: each unit input's discrete
+    # noise is the mean of the two Van Loan noises of G1 e_j e_j' G1' and G2 e_j e_j' G2'
+    # (lifted by I + D), and the total noise G Qc G' the mean of the two; the noise of the
+    # mean G would be cos^2(20 deg) = 0.88 of it in the turning plane.
+    rng = np.random.default_rng(3)
+    F = 0.05 * rng.standard_normal((4, 4))
+    D = 0.01 * rng.standard_normal((4, 4))
+    turn = np.radians(40.0)
+    rotation = np.eye(4)
+    rotation[:2, :2] = [[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]]
+    G1 = rng.standard_normal((4, 3))
+    G2 = rotation @ G1
+    Qc = np.diag([0.3, 1.2, 0.7])
+    piece = Piece(0.0, 8.0, F, D, np.array([G1, G2]))
+    inputs = np.array([0, 2])
+    phi, unit = piece.unit_noises(np.zeros((4, 3)), inputs, 8.0)
+    lift = np.eye(4) + D
+    for j, noise in zip(inputs, unit):
+        expected = np.mean([van_loan(F, lift @ np.outer(G[:, j], G[:, j]) @ lift.T, 8.0)[1]
+                            for G in (G1, G2)], axis=0)
+        np.testing.assert_allclose(noise, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
+    np.testing.assert_allclose(phi, van_loan(F, np.zeros((4, 4)), 8.0)[0], rtol=1e-12)
+    np.testing.assert_allclose(piece.input_noise(None, Qc),
+                               0.5 * (G1 @ Qc @ G1.T + G2 @ Qc @ G2.T), rtol=1e-14)

@@ -101,7 +101,7 @@ def test_every_sigma_follows_solve_ivp(tmp_path, text):
 def sigma_error(model, trajectory, result, noise) -> float:
     """The largest relative error of a state sigma of ``result`` at its output times after
     the first, against propagate_ode (DOP853, rtol 1e-10) of the model with the noise
-    G Qc G' ``noise``."""
+    G Qc G' ``noise`` (or a function of time giving it)."""
     reference = propagate_ode(model.F_series, noise, model.P0, result.times, rtol=1e-10,
                               atol=1e-30, breakpoints=trajectory.segment_times,
                               jumps=model.jumps)
@@ -227,14 +227,35 @@ baro = { bias = "2 m" }
 """
 
 
+UNEQUAL_NOISES = """
+[imu]
+mechanisation = "strapdown"
+[imu.gyro]
+bias = "1 deg/h"
+arw = ["0.1 deg/sqrt(h)", "0.2 deg/sqrt(h)", "0.05 deg/sqrt(h)"]
+[imu.accel]
+bias = "0.5 mg"
+vrw = ["50 ug/sqrt(Hz)", "80 ug/sqrt(Hz)", "30 ug/sqrt(Hz)"]
+[alignment]
+tilt = "0.05 deg"
+azimuth = "0.3 deg"
+velocity = "0.05 m/s"
+position = "1 m"
+"""
+
+
 @pytest.mark.parametrize("duration, turn_rate, speed, sensors", [
     ("8 min", "3 deg/s", "60 m/s", SENSORS),          # a standard-rate orbit: 360 deg/2 min
     ("20 min", "2.4 deg/s", "30 m/s", SENSORS),
     ("8 min", "3 deg/s", "14 m/s", STRAPDOWN_SENSORS),
+    # a slow orbit: long pieces while the body-axis noises turn (the pieces once took the
+    # noise of G's mean at their Gauss points, which shrinks a turning noise: 2.6e-3 off)
+    ("10 min", "2.4 deg/s", "15 m/s", UNEQUAL_NOISES),
 ])
-def test_orbits_that_repeat_between_samples_follow_solve_ivp(tmp_path, duration, turn_rate,
+def test_orbits_follow_solve_ivp(tmp_path, duration, turn_rate,
                                                             speed, sensors):
-    # A stretch's five samples lie a quarter of it apart. Where the vehicle turns a whole
+    # Orbits, where F and a strapdown IMU's G turn for minutes. A stretch's five samples lie
+    # a quarter of it apart. Where the vehicle turns a whole
     # number of circles in each quarter (8 min at 3 deg/s is one stretch of 480 s, 360 deg per
     # 120 s), F is the same at all five: the stretch was taken as one piece of constant F and
     # the sigmas came out up to 93 % off. Turns are now cut into stretches of at most 180 deg.
@@ -249,10 +270,10 @@ def test_orbits_that_repeat_between_samples_follow_solve_ivp(tmp_path, duration,
     model = build_any_model(spec, trajectory)
     times = np.arange(0.0, spec.mission.duration + 0.5, 10.0)
     result = propagate_model(model, times, np.union1d(times[::60], times[-1:]))
-    # the reference takes the noise G Qc G' constant: true of this IMU's body-axis noises,
-    # equal on every axis, as they turn with the body (checked over the first 2 min)
-    G = model.G_series(times[:13]) if model.varies_G else model.G[None]
-    noises = G @ model.Qc @ np.swapaxes(G, 1, 2)
-    assert np.ptp(noises, axis=0).max() <= 1e-12 * np.abs(noises).max()
-    error = sigma_error(model, trajectory, result, noises[0])
+    def noise(at):
+        """G Qc G' at the times ``at`` (N,) [s]: a strapdown IMU's noises turn with the body."""
+        G = model.G_series(at) if model.varies_G else model.G[None]
+        return G @ model.Qc @ np.swapaxes(G, 1, 2)
+
+    error = sigma_error(model, trajectory, result, noise if model.varies_G else noise(times[:1])[0])
     assert error < 1e-4, f"{error:.2e} with {len(result.pieces)} pieces"

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm, matrix_balance
 
-from budget.engine.piece_steps import noises_of, piece_steps
+from budget.engine.piece_steps import PieceStep, noises_of, piece_steps
 from budget.progress import Advance
 
 FSeries = Callable[[np.ndarray], np.ndarray]
@@ -142,8 +142,10 @@ class Piece:
     F: np.ndarray
     D: np.ndarray
     G: np.ndarray | None = None
-    """The piece's own noise input matrix (n, m) where G varies along the route (the mean of
-    its values at the Gauss points), else None (the model's constant G)."""
+    """The piece's own noise input matrices (2, n, m) where G varies along the route: G at
+    its two Gauss points, whose noises G Qc G' the piece takes the mean of (the mean of the
+    two G would shrink a noise that turns: by cos^2 of half their angle); else None (the
+    model's constant G)."""
     samples: np.ndarray | None = None
     """F at the five samples of the piece (5, n, n) where it varies and the outputs inside are
     interpolated (``budget.engine.hermite``), else None."""
@@ -154,6 +156,29 @@ class Piece:
         """The piece's effective noise matrix for G Qc G' (n, n) or a stack (k, n, n)."""
         lift = np.eye(len(self.D)) + self.D
         return lift @ noise @ lift.T
+
+    def input_noise(self, noise: np.ndarray, Qc: np.ndarray) -> np.ndarray:
+        """G Qc G' over the piece (n, n): ``noise``, the model's, or the mean of the piece's
+        own."""
+        if self.G is None:
+            return noise
+        return np.mean(self.G @ Qc @ np.swapaxes(self.G, 1, 2), axis=0)
+
+    def input_columns(self, G: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        """The lifted noise columns (I + D) L of the unit ``inputs``: (r, k, n), r columns per
+        input (one of the model's G (n, m), or one per Gauss point of the piece's own, scaled
+        by 1/sqrt(r)) whose outer products add up to that input's G e_j e_j' G'."""
+        own = G[None] if self.G is None else self.G / np.sqrt(len(self.G))
+        columns = np.swapaxes(own[:, :, inputs], 1, 2)
+        return columns + columns @ self.D.T
+
+    def unit_noises(self, G: np.ndarray, inputs: np.ndarray, dt: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """Transition (n, n) and discrete noise of each unit input (k, n, n) of a step of
+        ``dt`` [s] on the piece (``column_noises`` of its lifted columns)."""
+        columns = self.input_columns(G, inputs)
+        phi, noises = column_noises(self.F, columns.reshape(-1, columns.shape[-1]), dt)
+        return phi, noises.reshape(len(columns), -1, *phi.shape).sum(axis=0)
 
 
 @dataclass(frozen=True)
@@ -402,13 +427,15 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
     most ``tolerance``. The error estimates are of the
     transition in those magnitudes, so an entry of F that passes near zero while its effect
     on the covariance is negligible costs nothing. ``breakpoints`` [s] are times where F may
-    jump (segment boundaries). Cuts are moved to the nearest multiple of the coarsest of the
-    ``grid`` spacings [s] that keeps them inside the middle half of the piece, so that steps
+    jump (segment boundaries), and cuts that keep a stretch's turn within MAX_STRETCH_TURN.
+    Cuts are moved to the nearest multiple of the coarsest of the ``grid`` spacings [s] that
+    keeps them inside the middle half of the piece, so that steps
     between output times rarely straddle a piece end (fewer distinct steps). Neighbouring
     pieces with the same F are merged, except across the ``keep`` times [s] (where the state
     jumps). All candidate pieces of one level of halving are sampled in one call of
     ``F_series``. With ``G_series`` (times -> (N, n, m)) each piece carries its own G, the
-    mean of G at its Gauss points (the error estimates judge F alone). With ``interpolated``
+    G at its two Gauss points, and takes the mean of their noises (the error estimates judge
+    F alone). With ``interpolated``
     the outputs inside a piece are not judged here: each piece where F varies keeps its
     samples, and ``propagate`` interpolates the outputs inside it (``budget.engine.hermite``);
     a piece that fails is cut into the parts its end error predicts, and a stretch predicted to
@@ -542,7 +569,7 @@ def _magnus_pieces(spans: Sequence[tuple[float, float]], samples: np.ndarray,
     if g_samples is None:
         G, varies_G = [None] * len(spans), np.zeros(len(spans), dtype=bool)
     else:
-        G = 0.5 * np.einsum("gs,ksij->kij", _TO_GAUSS, g_samples)
+        G = np.einsum("gs,ksij->kgij", _TO_GAUSS, g_samples)          # (K, 2, n, m)
         varies_G = ~np.all(g_samples == g_samples[:, :1], axis=(1, 2, 3))
     zero = np.zeros(samples.shape[2:])
     zero.flags.writeable = False
@@ -654,8 +681,7 @@ class _StepCache:
 
     def step_of(self, piece: Piece, dt: float):
         """Phi, Phi' and Qd of a step of ``dt`` [s] on any piece (not cached)."""
-        noise = self.noise if piece.G is None else piece.G @ self.Qc @ piece.G.T
-        phi, qd = van_loan(piece.F, piece.noise(noise), dt)
+        phi, qd = van_loan(piece.F, piece.noise(piece.input_noise(self.noise, self.Qc)), dt)
         return phi, np.ascontiguousarray(phi.T), qd
 
     def total_table(self, k: int, dt: float, count: int):
@@ -675,10 +701,7 @@ class _StepCache:
         key = (k, round(dt, 9))
         if key not in self.split:
             if len(self.inputs):
-                piece = self.pieces[k]
-                columns = self.columns if piece.G is None else piece.G[:, self.inputs].T
-                lifted = columns + columns @ piece.D.T                   # (I + D) L_j
-                self.split[key] = column_noises(piece.F, lifted, dt)
+                self.split[key] = self.pieces[k].unit_noises(self.G, self.inputs, dt)
             else:
                 self.split[key] = (self.total_step(k, dt)[0], self.unit)
         return self.split[key]
@@ -751,23 +774,31 @@ def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
 
 
 def _whole_steps(cache: _StepCache, pieces: Sequence[Piece], inputs: np.ndarray) -> dict:
-    """The steps over each whole piece whose F varies, all at once (``piece_steps``), by
-    piece index; each also enters the cache as the total step of its length."""
+    """The steps over each whole piece whose F varies, all at once (``piece_steps``: one call
+    for the pieces on the model's G, one for those with their own), by piece index; each
+    also enters the cache as the total step of its length. A piece with r columns per input
+    has r times the quadrature nodes' responses of each input."""
     varying = [k for k, piece in enumerate(pieces) if piece.samples is not None]
-    if not varying:
-        return {}
-    columns = np.array([(cache.columns if pieces[k].G is None else pieces[k].G[:, inputs].T)
-                        for k in varying])                                      # (K, k, n)
-    D = np.array([pieces[k].D for k in varying])
-    lifted = columns + columns @ np.swapaxes(D, 1, 2)                           # (I + D) L_j
-    lengths = np.array([pieces[k].end - pieces[k].start for k in varying])
-    steps = piece_steps(np.array([pieces[k].F for k in varying]), lifted, lengths)
+    by_rows: dict[int, list[int]] = {}
+    columns = {k: pieces[k].input_columns(cache.G, inputs) for k in varying}   # (r, k, n)
+    for k in varying:
+        by_rows.setdefault(len(columns[k]), []).append(k)
     intensities = np.diag(cache.Qc)[inputs]
-    for k, h, step in zip(varying, lengths.tolist(), steps):
-        total = step.total_noise(intensities)
-        cache.total[(k, round(h, 9))] = (step.phi, np.ascontiguousarray(step.phi.T),
-                                         0.5 * (total + total.T))
-    return {(k, round(h, 9)): step for k, h, step in zip(varying, lengths.tolist(), steps)}
+    whole = {}
+    for rows, chosen in by_rows.items():
+        lengths = np.array([pieces[k].end - pieces[k].start for k in chosen])
+        stacked = np.array([columns[k].reshape(-1, columns[k].shape[-1]) for k in chosen])
+        steps = piece_steps(np.array([pieces[k].F for k in chosen]), stacked, lengths)
+        for k, h, step in zip(chosen, lengths.tolist(), steps):
+            if rows > 1:                  # (c, n, r k) -> (r c, n, k): each row one more node
+                c, n, _ = step.responses.shape
+                step = PieceStep(step.phi, np.moveaxis(
+                    step.responses.reshape(c, n, rows, -1), 2, 0).reshape(rows * c, n, -1))
+            total = step.total_noise(intensities)
+            cache.total[(k, round(h, 9))] = (step.phi, np.ascontiguousarray(step.phi.T),
+                                             0.5 * (total + total.T))
+            whole[(k, round(h, 9))] = step
+    return whole
 
 
 def seen_through(R: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -1019,7 +1050,7 @@ def _derivative_data(pieces: Sequence[Piece], weights: np.ndarray, noise: np.nda
             g = piece.g_samples
             M[:, :, j] = np.einsum("eds,sij->deij", weights, g @ Qc @ np.swapaxes(g, 1, 2))
         else:                                            # the model's G, or the piece's own
-            M[0, :, j] = noise if piece.G is None else piece.G @ Qc @ piece.G.T
+            M[0, :, j] = piece.input_noise(noise, Qc)
     return A, M * h
 
 
@@ -1223,13 +1254,14 @@ def check_covariance(P: np.ndarray, scale: np.ndarray | None = None,
         raise ValueError(f"covariance is not positive semi-definite: eigenvalue {lowest:.3g}")
 
 
-def propagate_ode(F_series: FSeries, noise: np.ndarray, P0: np.ndarray, times: np.ndarray,
-                  rtol: float = 1e-10, atol: float = 1e-12, breakpoints: Sequence[float] = (),
-                  jumps: Jumps = ()) -> np.ndarray:
+def propagate_ode(F_series: FSeries, noise: np.ndarray | FSeries, P0: np.ndarray,
+                  times: np.ndarray, rtol: float = 1e-10, atol: float = 1e-12,
+                  breakpoints: Sequence[float] = (), jumps: Jumps = ()) -> np.ndarray:
     """Reference route: integrate dP/dt = F P + P F' + noise with ``solve_ivp`` (slow).
 
-    noise : (n, n) G Qc G'; breakpoints : times where F jumps [s], where the integration
-    restarts; jumps : (time [s], J) where P <- J P J', the output at that time after it.
+    noise : (n, n) G Qc G', or times (N,) [s] -> (N, n, n) where G varies along the route;
+    breakpoints : times where F jumps [s], where the integration restarts; jumps : (time
+    [s], J) where P <- J P J', the output at that time after it.
     Returns P at ``times``: (T, n, n).
     """
     from scipy.integrate import solve_ivp
@@ -1239,7 +1271,8 @@ def propagate_ode(F_series: FSeries, noise: np.ndarray, P0: np.ndarray, times: n
     def rhs(t, y):
         F = F_series(np.array([t]))[0]
         M = y.reshape(n, n)
-        return (F @ M + M @ F.T + noise).ravel()
+        N = noise(np.array([t]))[0] if callable(noise) else noise
+        return (F @ M + M @ F.T + N).ravel()
 
     times = np.asarray(times, dtype=float)
     maps = {float(t): np.asarray(J, dtype=float) for t, J in jumps}

@@ -30,7 +30,6 @@ from budget.engine.covariance import (
     MAX_STEP,
     Propagation,
     check_covariance,
-    column_noises,
     mission_pieces,
     sandwich,
 )
@@ -80,11 +79,8 @@ class _Steps:
         key = (k, round(dt, 9))
         if key not in self.cache:
             piece = self.pieces[k]
-            if len(self.inputs):
-                G = self.G if piece.G is None else piece.G   # strapdown: G turns with the body
-                columns = G[:, self.inputs].T
-                lifted = columns + columns @ piece.D.T                  # (I + D) L_j
-                phi, unit = column_noises(piece.F, lifted, dt)
+            if len(self.inputs):                     # strapdown: G turns with the body
+                phi, unit = piece.unit_noises(self.G, self.inputs, dt)
                 qd = np.tensordot(self.total, unit, 1)
                 factor = _factors(unit)
             else:
