@@ -7,7 +7,9 @@ time of a 20 s grid, so that outputs fall inside the pieces as well as at their 
 sources, which cut the pieces, are kept every 10 min only: most outputs inside a piece where F
 varies are interpolated, ``budget.engine.hermite``). The
 model keeps one source of each kind (bias, random walk, Markov, baro) to keep the reference
-fast; the shapes, not the number of sources, are what the rule has to follow.
+fast; the shapes, not the number of sources, are what the rule has to follow. A strapdown
+IMU, whose F and G turn with the body, gets slow vehicles (5-80 m/s), orbits and turns in
+place, 5-25 min, its white noises unequal per axis; its reference turns the noise too.
 """
 
 from __future__ import annotations
@@ -49,33 +51,45 @@ SOURCE_STEP = 600.0
 """Grid of the per-source covariances [s]."""
 
 
+PLATFORM_KINDS = ("straight", "turn", "climb", "speed")
+
+
 @st.composite
-def missions(draw):
-    """TOML of a mission: 1-4 segments, 10 min to 4 h, start latitude up to 85 deg."""
-    duration = draw(st.integers(10, 240)) * 60
+def missions(draw, sensors=SENSORS, minutes=(10, 240), speeds=(60.0, 280.0),
+             kinds=PLATFORM_KINDS):
+    """TOML of a mission: 1-4 segments, ``minutes`` long, start latitude up to 85 deg, with
+    the ``sensors`` section. Kinds of segment: straight, turn (up to 3 deg/s), climb, speed
+    change, orbit (an exact 2.4, 3 or 6 deg/s, whose circles can line up with the stretches'
+    samples) and hover (turning in place)."""
+    duration = draw(st.integers(*minutes)) * 60
     count = draw(st.integers(1, 4))
     weights = draw(st.lists(st.floats(0.05, 1.0), min_size=count, max_size=count))
     lengths = np.diff(np.round(np.cumsum([0.0, *weights]) / sum(weights) * duration))
     lengths[-1] += duration - lengths.sum()
     segments = []
     for length in lengths:
-        kind = draw(st.sampled_from(["straight", "turn", "climb", "speed"]))
+        kind = draw(st.sampled_from(kinds))
         heading = draw(st.floats(0.0, 359.0))
-        speed = draw(st.floats(60.0, 280.0))
+        speed = draw(st.floats(*speeds))
         terms = ""
         if kind == "turn":
             terms = f'turn_rate = "{draw(st.floats(-3.0, 3.0)):.4f} deg/s"\n'
         elif kind == "climb":
             terms = f'climb_rate = "{draw(st.floats(-4.0, 8.0)):.4f} m/s"\n'
         elif kind == "speed":
-            terms = f'acceleration = "{draw(st.floats(-50.0, 50.0)) / length:.6f} m/s^2"\n'
+            change = draw(st.floats(-min(50.0, 0.9 * speed), 50.0))
+            terms = f'acceleration = "{change / length:.6f} m/s^2"\n'
+        elif kind in ("orbit", "hover"):
+            rate = draw(st.sampled_from([2.4, 3.0, 6.0, -2.4, -3.0, -6.0]))
+            terms = f'turn_rate = "{rate:g} deg/s"\n'
+            speed = 0.0 if kind == "hover" else speed
         segments.append(f'[[mission.segments]]\nduration = "{length:.0f} s"\n'
                         f'speed = "{speed:.3f} m/s"\nheading = "{heading:.3f} deg"\n{terms}')
     latitude = draw(st.floats(-85.0, 85.0))
     return (f'title = "generated"\n[mission]\nduration = "{duration} s"\n'
             f'output_step = "{STEP:g} s"\n'
             f'start = {{ latitude = "{latitude:.4f} deg", longitude = "20 deg", '
-            f'altitude = "12 km" }}\n' + "".join(segments) + SENSORS)
+            f'altitude = "12 km" }}\n' + "".join(segments) + sensors)
 
 
 @settings(max_examples=8, deadline=None, derandomize=True,
@@ -83,26 +97,39 @@ def missions(draw):
                                  HealthCheck.function_scoped_fixture])
 @given(text=missions())
 def test_every_sigma_follows_solve_ivp(tmp_path, text):
+    error, pieces, _ = generated_error(tmp_path, text)
+    assert error < 1e-4, f"{error:.2e} with {pieces} pieces"
+
+
+def generated_error(tmp_path, text: str) -> tuple[float, int, bool]:
+    """``sigma_error`` of the generated mission ``text`` (TOML) on the 20 s grid, with the
+    sources every 10 min; also its number of pieces and whether its G varies. A mission the
+    loader refuses (a path into the polar band, or below -2 km) is not an example."""
     path = tmp_path / "generated.toml"
     path.write_text(text)
     try:
         spec = load_spec(str(path))
         trajectory = nominal_trajectory(spec)
-        model = build_model(spec, trajectory)
-    except SpecError:                     # a path into the polar band, or below -2 km
+        model = build_any_model(spec, trajectory)
+    except SpecError:
         assume(False)
     times = np.arange(0.0, spec.mission.duration + 0.5, STEP)
     result = propagate_model(model, times, np.union1d(times[::int(SOURCE_STEP / STEP)],
                                                       times[-1:]))
-    error = sigma_error(model, trajectory, result, model.G @ model.Qc @ model.G.T)
-    assert error < 1e-4, f"{error:.2e} with {len(result.pieces)} pieces"
+    return sigma_error(model, trajectory, result), len(result.pieces), model.varies_G
 
 
-def sigma_error(model, trajectory, result, noise) -> float:
+def sigma_error(model, trajectory, result) -> float:
     """The largest relative error of a state sigma of ``result`` at its output times after
-    the first, against propagate_ode (DOP853, rtol 1e-10) of the model with the noise
-    G Qc G' ``noise`` (or a function of time giving it)."""
-    reference = propagate_ode(model.F_series, noise, model.P0, result.times, rtol=1e-10,
+    the first, against propagate_ode (DOP853, rtol 1e-10) of the model, whose noise G Qc G'
+    turns with the body where a strapdown IMU's G varies."""
+    def noise(at):
+        G = model.G_series(at)
+        return G @ model.Qc @ np.swapaxes(G, 1, 2)
+
+    reference = propagate_ode(model.F_series,
+                              noise if model.varies_G else model.G @ model.Qc @ model.G.T,
+                              model.P0, result.times, rtol=1e-10,
                               atol=1e-30, breakpoints=trajectory.segment_times,
                               jumps=model.jumps)
     expected = np.sqrt(np.diagonal(reference, axis1=1, axis2=2))[1:]
@@ -227,20 +254,30 @@ baro = { bias = "2 m" }
 """
 
 
-UNEQUAL_NOISES = """
+GENERATED_STRAPDOWN = """
 [imu]
 mechanisation = "strapdown"
 [imu.gyro]
 bias = "1 deg/h"
 arw = ["0.1 deg/sqrt(h)", "0.2 deg/sqrt(h)", "0.05 deg/sqrt(h)"]
+scale_factor = "300 ppm"
+misalignment = "0.5 mrad"
 [imu.accel]
 bias = "0.5 mg"
+markov = { sigma = "0.1 mg", tau = "5 min" }
 vrw = ["50 ug/sqrt(Hz)", "80 ug/sqrt(Hz)", "30 ug/sqrt(Hz)"]
+scale_factor = "0.05 %"
+misalignment = "1 mrad"
 [alignment]
 tilt = "0.05 deg"
 azimuth = "0.3 deg"
 velocity = "0.05 m/s"
 position = "1 m"
+altitude = "2 m"
+[vertical]
+mode = "baro"
+loop_time_constant = "60 s"
+baro = { bias = "5 m" }
 """
 
 
@@ -249,8 +286,8 @@ position = "1 m"
     ("20 min", "2.4 deg/s", "30 m/s", SENSORS),
     ("8 min", "3 deg/s", "14 m/s", STRAPDOWN_SENSORS),
     # a slow orbit: long pieces while the body-axis noises turn (the pieces once took the
-    # noise of G's mean at their Gauss points, which shrinks a turning noise: 2.6e-3 off)
-    ("10 min", "2.4 deg/s", "15 m/s", UNEQUAL_NOISES),
+    # noise of G's mean at their Gauss points, which shrinks a turning noise: 7.7e-4 off)
+    ("10 min", "2.4 deg/s", "15 m/s", GENERATED_STRAPDOWN),
 ])
 def test_orbits_follow_solve_ivp(tmp_path, duration, turn_rate,
                                                             speed, sensors):
@@ -270,10 +307,20 @@ def test_orbits_follow_solve_ivp(tmp_path, duration, turn_rate,
     model = build_any_model(spec, trajectory)
     times = np.arange(0.0, spec.mission.duration + 0.5, 10.0)
     result = propagate_model(model, times, np.union1d(times[::60], times[-1:]))
-    def noise(at):
-        """G Qc G' at the times ``at`` (N,) [s]: a strapdown IMU's noises turn with the body."""
-        G = model.G_series(at) if model.varies_G else model.G[None]
-        return G @ model.Qc @ np.swapaxes(G, 1, 2)
-
-    error = sigma_error(model, trajectory, result, noise if model.varies_G else noise(times[:1])[0])
+    error = sigma_error(model, trajectory, result)
     assert error < 1e-4, f"{error:.2e} with {len(result.pieces)} pieces"
+
+
+
+
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
+                                 HealthCheck.function_scoped_fixture])
+@given(text=missions(GENERATED_STRAPDOWN, (5, 25), (5.0, 80.0),
+                     (*PLATFORM_KINDS, "orbit", "hover")))
+def test_every_strapdown_sigma_follows_solve_ivp(tmp_path, text):
+    # Slow vehicles, orbits and turns in place, with scale factors, misalignments and white
+    # noises unequal per body axis: F and G turn with the body.
+    error, pieces, varies_G = generated_error(tmp_path, text)
+    assert varies_G
+    assert error < 1e-4, f"{error:.2e} with {pieces} pieces"

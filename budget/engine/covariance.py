@@ -1254,6 +1254,12 @@ def check_covariance(P: np.ndarray, scale: np.ndarray | None = None,
         raise ValueError(f"covariance is not positive semi-definite: eigenvalue {lowest:.3g}")
 
 
+REFERENCE_EDGE = 1e-12
+"""How far before the end of a stretch [relative to its end time] ``propagate_ode`` takes F
+and the noise when the integrator asks for them at the end itself: there the later segment
+applies, and a jump of F at the very last step stalls DOP853 (-)."""
+
+
 def propagate_ode(F_series: FSeries, noise: np.ndarray | FSeries, P0: np.ndarray,
                   times: np.ndarray, rtol: float = 1e-10, atol: float = 1e-12,
                   breakpoints: Sequence[float] = (), jumps: Jumps = ()) -> np.ndarray:
@@ -1268,10 +1274,11 @@ def propagate_ode(F_series: FSeries, noise: np.ndarray | FSeries, P0: np.ndarray
 
     n = P0.shape[0]
 
-    def rhs(t, y):
-        F = F_series(np.array([t]))[0]
+    def rhs(t, y, end):
+        at = np.array([min(t, end - REFERENCE_EDGE * max(1.0, abs(end)))])
+        F = F_series(at)[0]
         M = y.reshape(n, n)
-        N = noise(np.array([t]))[0] if callable(noise) else noise
+        N = noise(at)[0] if callable(noise) else noise
         return (F @ M + M @ F.T + N).ravel()
 
     times = np.asarray(times, dtype=float)
@@ -1286,7 +1293,10 @@ def propagate_ode(F_series: FSeries, noise: np.ndarray | FSeries, P0: np.ndarray
         inside = (times >= a) & (times <= b)
         at = np.union1d(times[inside], [b])      # the end too: it starts the next stretch
         solution = solve_ivp(rhs, (a, b), state, method="DOP853", t_eval=at, rtol=rtol,
-                             atol=atol)
+                             atol=atol, args=(b,))
+        if solution.status != 0:
+            raise RuntimeError(f"reference integration failed at {solution.t[-1]:g} s: "
+                               f"{solution.message}")
         values = solution.y.T.reshape((-1, n, n))
         out[inside] = values[np.searchsorted(at, times[inside])]
         state = solution.y[:, -1]
