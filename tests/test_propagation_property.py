@@ -295,7 +295,8 @@ def test_orbits_follow_solve_ivp(tmp_path, duration, turn_rate,
     # a quarter of it apart. Where the vehicle turns a whole
     # number of circles in each quarter (8 min at 3 deg/s is one stretch of 480 s, 360 deg per
     # 120 s), F is the same at all five: the stretch was taken as one piece of constant F and
-    # the sigmas came out up to 93 % off. Turns are now cut into stretches of at most 180 deg.
+    # the sigmas came out up to 2.5 times off. Turns are now cut into stretches of at most
+    # 180 deg.
     path = tmp_path / "orbit.toml"
     path.write_text(f'title = "orbit"\n[mission]\nduration = "{duration}"\n'
                     f'output_step = "10 s"\nstart = {{ latitude = "45 deg", '

@@ -84,8 +84,8 @@ def propagate_model(model: ErrorModel, times: np.ndarray, source_times: np.ndarr
                     **options) -> Propagation:
     """:func:`budget.engine.covariance.propagate` of a model's matrices and sources along its
     trajectory (F may jump at segment boundaries, the state at velocity steps: model.jumps,
-    those inside ``times``; turns are cut every MAX_STRETCH_TURN of heading); options:
-    tolerance, max_piece, advance, source_rows."""
+    those inside ``times``; turns are cut into equal parts of at most MAX_STRETCH_TURN of
+    heading); options: tolerance, max_piece, advance, source_rows."""
     jumps = tuple((t, J) for t, J in model.jumps if times[0] < t < times[-1])
     breakpoints = tuple(model.trajectory.breakpoints(MAX_STRETCH_TURN))
     n = len(model.states)

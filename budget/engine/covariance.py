@@ -85,7 +85,8 @@ MAX_STRETCH_TURN = np.pi
 """Most heading a stretch the subdivision starts from may turn [rad] (the callers cut turns
 at ``Trajectory.breakpoints``): F varies with the heading, and five samples a quarter of a
 stretch apart see a turn of a multiple of 4 x 360 deg over it as no variation at all (an
-8 min standard-rate orbit, 3 deg/s, was once taken as one piece, its sigmas 93 % off). At
+8 min standard-rate orbit, 3 deg/s, was once taken as one piece, its sigmas 0.9 to 2.5 times
+off, by the output grid). At
 180 deg the samples are 45 deg of heading apart: F holds the heading's first and second
 harmonics (a strapdown IMU's scale factors and misalignments pass C_bn twice), which such
 samples cannot mistake for none; only an eighth harmonic could alias. A limit of 90 deg
@@ -143,7 +144,8 @@ class Piece:
     D: np.ndarray
     G: np.ndarray | None = None
     """The piece's own noise input matrices (2, n, m) where G varies along the route: G at
-    its two Gauss points, whose noises G Qc G' the piece takes the mean of (the mean of the
+    its two Gauss points (from the quartic through its five samples), whose noises G Qc G'
+    the piece takes the mean of (the mean of the
     two G would shrink a noise that turns: by cos^2 of half their angle); else None (the
     model's constant G)."""
     samples: np.ndarray | None = None
@@ -427,7 +429,8 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
     most ``tolerance``. The error estimates are of the
     transition in those magnitudes, so an entry of F that passes near zero while its effect
     on the covariance is negligible costs nothing. ``breakpoints`` [s] are times where F may
-    jump (segment boundaries), and cuts that keep a stretch's turn within MAX_STRETCH_TURN.
+    jump (segment boundaries); ``budget.engine.analysis`` adds the cuts that keep a stretch's
+    turn within MAX_STRETCH_TURN (a caller with its own breakpoints must add them too).
     Cuts are moved to the nearest multiple of the coarsest of the ``grid`` spacings [s] that
     keeps them inside the middle half of the piece, so that steps
     between output times rarely straddle a piece end (fewer distinct steps). Neighbouring
