@@ -222,5 +222,9 @@ def test_a_piece_with_its_own_G_takes_the_mean_noise_of_its_gauss_points():
                             for G in (G1, G2)], axis=0)
         np.testing.assert_allclose(noise, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
     np.testing.assert_allclose(phi, van_loan(F, np.zeros((4, 4)), 8.0)[0], rtol=1e-12)
-    np.testing.assert_allclose(piece.input_noise(None, Qc),
-                               0.5 * (G1 @ Qc @ G1.T + G2 @ Qc @ G2.T), rtol=1e-14)
+    # the total noise, one Van Loan step of the lifted input_noise, is the unit noises
+    # weighted by the intensities (a second route: exponentials of 2n against quadrature)
+    _, all_units = piece.unit_noises(np.zeros((4, 3)), np.arange(3), 8.0)
+    _, total = van_loan(F, piece.noise(piece.input_noise(None, Qc)), 8.0)
+    np.testing.assert_allclose(total, np.tensordot(np.diag(Qc), all_units, 1), rtol=1e-9,
+                               atol=1e-12 * np.abs(total).max())
