@@ -314,6 +314,63 @@ def test_orbits_follow_solve_ivp(tmp_path, duration, turn_rate,
 
 
 
+WHITE_NOISES_STRAPDOWN = """
+[imu]
+mechanisation = "strapdown"
+[imu.gyro]
+arw = ["0.3 deg/sqrt(h)", "0.1 deg/sqrt(h)", "0.2 deg/sqrt(h)"]
+[imu.accel]
+vrw = ["100 ug/sqrt(Hz)", "30 ug/sqrt(Hz)", "60 ug/sqrt(Hz)"]
+[alignment]
+tilt = "0.05 deg"
+azimuth = "0.3 deg"
+velocity = "0.05 m/s"
+position = "1 m"
+[vertical]
+mode = "reference"
+"""
+"""A strapdown IMU with white noises alone, unequal per body axis: F does not depend on the
+heading, so only the noise tells a piece that the body turns."""
+
+
+def test_turn_in_place_with_white_noises_alone_follows_solve_ivp(tmp_path):
+    # 10 min of hover yaw at 0.5 deg/s. The pieces were judged by F alone, which does not
+    # turn here, and took the noise as constant: 6.7e-3 off in the total (6.3e-2 with the
+    # sources every 10 min, whose times cut the pieces). The noise's own error is judged
+    # now, and the steps take G at every node of their quadrature: within 1e-8.
+    path = tmp_path / "hover.toml"
+    path.write_text('title = "hover"\n[mission]\nduration = "10 min"\noutput_step = "10 s"\n'
+                    'start = { latitude = "45 deg", longitude = "10 deg", altitude = "500 m" }\n'
+                    '[[mission.segments]]\nduration = "10 min"\nspeed = "0 m/s"\n'
+                    'heading = "0 deg"\nturn_rate = "0.5 deg/s"\n' + WHITE_NOISES_STRAPDOWN)
+    spec = load_spec(str(path))
+    trajectory = nominal_trajectory(spec)
+    model = build_any_model(spec, trajectory)
+    times = np.arange(0.0, spec.mission.duration + 0.5, 10.0)
+    result = propagate_model(model, times, times[::6])
+    assert sigma_error(model, trajectory, result) < 1e-6
+    for index, source in enumerate(model.sources):
+        qc = np.diag(np.asarray(source.qc, dtype=float))
+        if not qc.any():
+            continue
+
+        def noise(at, qc=qc):
+            G = model.G_series(at)
+            return G @ qc @ np.swapaxes(G, 1, 2)
+
+        reference = propagate_ode(model.F_series, noise, np.zeros_like(model.P0),
+                                  result.source_times, rtol=1e-10, atol=1e-30)
+        expected = np.sqrt(np.diagonal(reference, axis1=1, axis2=2))[1:]
+        got = np.sqrt(np.clip(np.diagonal(result.source_P[1:, index], axis1=1, axis2=2),
+                              0.0, None))
+        reached = expected > 1e-6 * expected.max(axis=0, keepdims=True)
+        if not reached.any():                 # the vertical axis's noise, in reference mode
+            assert not got.any()
+            continue
+        error = np.abs(got[reached] / expected[reached] - 1).max()
+        assert error < 1e-6, f"{source.name}: {error:.2e}"
+
+
 @settings(max_examples=8, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                                  HealthCheck.function_scoped_fixture])

@@ -31,6 +31,10 @@ from budget.progress import Advance
 FSeries = Callable[[np.ndarray], np.ndarray]
 """F at many times: (N,) [s] -> (N, n, n) [1/s]."""
 
+NoiseInput = tuple[FSeries, np.ndarray] | None
+"""Where G varies along the route: (G_series, Qc), G at many times (N,) [s] -> (N, n, m) and
+the input intensities (m, m); else None."""
+
 DEFAULT_TOLERANCE = 1e-4
 """Largest error a piece may cause, as a relative error of the state sigmas [-]
 (see constant_pieces)."""
@@ -126,6 +130,11 @@ per unit length, from its five samples (the quartic through them)."""
 
 MAGNUS = np.sqrt(3.0) / 12.0
 
+_G_POINTS = np.concatenate([_SAMPLES, _GAUSS, 0.5 * _GAUSS, 0.5 + 0.5 * _GAUSS])
+"""Where G is sampled on a piece whose G varies, as fractions of it: the five samples of F,
+the two Gauss points (the piece's own G, taken there exactly) and the Gauss points of its two
+halves (the quadrature error of its noise, ``noise_errors``)."""
+
 
 @dataclass(frozen=True)
 class Piece:
@@ -144,9 +153,9 @@ class Piece:
     D: np.ndarray
     G: np.ndarray | None = None
     """The piece's own noise input matrices (2, n, m) where G varies along the route: G at
-    its two Gauss points (from the quartic through its five samples), whose noises G Qc G'
-    the piece takes the mean of (the mean of the
-    two G would shrink a noise that turns: by cos^2 of half their angle); else None (the
+    its two Gauss points (from the route's G there), whose noises G Qc G' the piece takes the
+    mean of (the mean of the two G would shrink a noise that turns: by cos^2 of half their
+    angle), the error of which the subdivision judges (``noise_errors``); else None (the
     model's constant G)."""
     samples: np.ndarray | None = None
     """F at the five samples of the piece (5, n, n) where it varies and the outputs inside are
@@ -323,9 +332,7 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     """
     from scipy.linalg import expm
 
-    variances = np.diagonal(references, axis1=-2, axis2=-1)             # (N, R, n)
-    base = np.sqrt(variances.max(axis=1))
-    base = np.where(base > 0, base, 1.0)                                # (N, n)
+    base, P, variance = _judging_scales(references)
     scaled = samples * (base[:, None, :] / base[:, :, None])[:, None]   # D^-1 F D
     h = lengths[:, None, None]
     whole = _magnus(np.tensordot(_TO_GAUSS, scaled, (1, 1)), h)
@@ -333,9 +340,6 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     first, second = _magnus(halves[:2], 0.5 * h), _magnus(halves[2:], 0.5 * h)
     exp = expm(np.concatenate([whole, first, second])).reshape((3, *whole.shape))
     end = exp[0] - exp[2] @ exp[1]                                      # (N, n, n)
-    P = references / (base[:, None, :, None] * base[:, None, None, :])  # (N, R, n, n)
-    variance = np.diagonal(P, axis1=-2, axis2=-1)                      # (N, R, n), max 1
-    variance = np.where(variance > NIL_VARIANCE, variance, 1.0)       # nil: judged at its max
 
     def measure(E: np.ndarray) -> np.ndarray:
         EP = E[..., None, :, :] @ P                                      # (..., N, R, n, n)
@@ -349,8 +353,49 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     return measure(end), measure(inner).max(axis=0)
 
 
+def _judging_scales(references: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scales errors are judged in, from the reference covariances (N, R, n, n): base
+    (N, n), each state's largest sigma in the references (1 where it is nil); P (N, R, n, n),
+    the references in units of base; variance (N, R, n), their diagonals, those that are nil
+    (NIL_VARIANCE) set to 1 (such a state is judged against its largest)."""
+    variances = np.diagonal(references, axis1=-2, axis2=-1)             # (N, R, n)
+    base = np.sqrt(variances.max(axis=1))
+    base = np.where(base > 0, base, 1.0)                                # (N, n)
+    P = references / (base[:, None, :, None] * base[:, None, None, :])  # (N, R, n, n)
+    variance = np.diagonal(P, axis1=-2, axis2=-1)                      # (N, R, n), max 1
+    return base, P, np.where(variance > NIL_VARIANCE, variance, 1.0)
+
+
+def noise_errors(g: np.ndarray, Qc: np.ndarray, lengths: np.ndarray,
+                 references: np.ndarray) -> np.ndarray:
+    """The error estimates (N,) [-] of the noise of candidate pieces whose G varies, from G
+    at the ``_G_POINTS`` (N, 11, n, m), the intensities Qc (m, m), the lengths (N,) [s] and
+    the references (N, R, n, n).
+
+    A piece's own noise is the mean of G Qc G' at its two Gauss points: the two-point
+    Gauss rule for the noise it takes in. That mean is the noise wherever the piece is taken
+    as one of constant coefficients (the midpoint of an interpolated piece, and the pieces
+    whose G is the same at both points); its steps take G at every node of their own
+    quadrature (``piece_steps``), whose outputs are interpolated from its samples of G. The
+    rule's error, estimated as the rule over the whole piece against the rule over its halves
+    (order h^5), bounds how far G turns within a piece for all of them. An error E of a
+    covariance changes the covariance of states i and j by E_ij; its measure is the largest
+    |E_ij| / (2 sqrt(P_ii P_jj)) over the states and the references, a bound of the relative
+    error of sigma_i where i = j.
+    """
+    base, _, variance = _judging_scales(references)
+    noise = g[:, 5:] @ Qc @ np.swapaxes(g[:, 5:], -1, -2)
+    noise = noise / (base[:, None, :, None] * base[:, None, None, :])
+    error = lengths[:, None, None] * (0.5 * noise[:, :2].sum(axis=1)
+                                      - 0.25 * noise[:, 2:].sum(axis=1))  # (N, n, n)
+    sigma = np.sqrt(variance)                                           # (N, R, n)
+    bound = 2.0 * sigma[..., :, None] * sigma[..., None, :]              # (N, R, n, n)
+    return (np.abs(error[:, None]) / bound).max(axis=(-3, -2, -1))
+
+
 def _probed_parts(F_series: FSeries, spans: np.ndarray, parts: np.ndarray,
-                  references: np.ndarray, tolerance: float
+                  references: np.ndarray, tolerance: float, noise: NoiseInput = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The parts each of the stretches ``spans`` (K, 2) [s] is cut into, from probes of its own.
 
@@ -366,7 +411,7 @@ def _probed_parts(F_series: FSeries, spans: np.ndarray, parts: np.ndarray,
     no judging of their own. A ratio that is not finite counts as failed.
     """
     starts, lengths = spans[:, 0], spans[:, 1] - spans[:, 0]
-    worst = _ratios(F_series, starts, lengths / parts, references, tolerance)
+    worst = _ratios(F_series, starts, lengths / parts, references, tolerance, noise)
     counts, passed = parts.astype(int), np.zeros(len(spans), dtype=bool)
     for _ in range(PROBE_ROUNDS):
         again = np.flatnonzero(~passed)
@@ -378,7 +423,7 @@ def _probed_parts(F_series: FSeries, spans: np.ndarray, parts: np.ndarray,
         owner = np.repeat(np.arange(len(again)), [len(p) for p in probes])
         index = np.concatenate(probes)
         ratios = _ratios(F_series, starts[again][owner] + index * part[owner], part[owner],
-                         references[again][owner], tolerance)
+                         references[again][owner], tolerance, noise)
         round_worst = np.zeros(len(again))
         np.maximum.at(round_worst, owner, np.where(np.isfinite(ratios), ratios, np.inf))
         worst[again] = round_worst
@@ -389,17 +434,55 @@ def _probed_parts(F_series: FSeries, spans: np.ndarray, parts: np.ndarray,
 
 
 def _ratios(F_series: FSeries, starts: np.ndarray, lengths: np.ndarray, references: np.ndarray,
-            tolerance: float) -> np.ndarray:
-    """End error over allowance (K,) of the pieces [starts, starts + lengths] [s]."""
-    end_error, _ = piece_errors(_sampled(F_series, starts, lengths), lengths, references, False)
-    return end_error / (tolerance * lengths / HORIZON)
+            tolerance: float, noise: NoiseInput = None) -> np.ndarray:
+    """End error over allowance (K,) of the pieces [starts, starts + lengths] [s], as
+    ``end_ratios`` (F's and, with ``noise``, the noise's)."""
+    samples = _sampled(F_series, starts, lengths)
+    g = None if noise is None else _sampled(noise[0], starts, lengths, _G_POINTS)
+    return end_ratios(samples, g, None if noise is None else noise[1], lengths, references,
+                      tolerance, with_inner=False)[0]
 
 
-def _sampled(series: FSeries, starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """F (or G) at the five samples of each of the pieces [starts, starts + lengths] [s]:
-    (K, 5, ...), in one call of the series."""
-    values = series((starts[:, None] + _SAMPLES * lengths[:, None]).ravel())
-    return values.reshape((len(starts), len(_SAMPLES), *values.shape[1:]))
+def end_ratios(samples: np.ndarray, g: np.ndarray | None, Qc: np.ndarray | None,
+               lengths: np.ndarray, references: np.ndarray, tolerance: float,
+               with_inner: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The end errors of candidate pieces over their allowance, and their inner errors (N,)
+    each [-], from F at their five samples (N, 5, n, n) and, where G varies, G at the
+    ``_G_POINTS`` (N, 11, n, m) with the intensities Qc (m, m).
+
+    The allowance of the end errors is ``tolerance`` times the piece's share of HORIZON. The
+    ratio is the larger of F's end error (``piece_errors``) and the noise's (``noise_errors``),
+    each of order h^5 against an allowance in h, so that parts of h / ratio^(1/4) meet it
+    whichever leads. Candidates whose five samples of F (of G) are
+    all equal have no error of F (of the noise): Magnus gives F itself. The inner error is
+    F's, against ``tolerance`` itself.
+    """
+    ratio, inner = np.zeros(len(lengths)), np.zeros(len(lengths))
+    allowance = tolerance * lengths / HORIZON
+
+    def over(error: np.ndarray, chosen: np.ndarray) -> np.ndarray:
+        return np.divide(error, allowance[chosen], out=np.where(error > 0, np.inf, 0.0),
+                         where=allowance[chosen] > 0)
+
+    varies = np.flatnonzero(~np.all(samples == samples[:, :1], axis=(1, 2, 3)))
+    if len(varies):
+        end, inner[varies] = piece_errors(samples[varies], lengths[varies],
+                                          references[varies], with_inner)
+        ratio[varies] = over(end, varies)
+    turns = (np.array([], dtype=int) if g is None
+             else np.flatnonzero(~np.all(g == g[:, :1], axis=(1, 2, 3))))
+    if len(turns):
+        noise = noise_errors(g[turns], Qc, lengths[turns], references[turns])
+        ratio[turns] = np.maximum(ratio[turns], over(noise, turns))
+    return ratio, inner
+
+
+def _sampled(series: FSeries, starts: np.ndarray, lengths: np.ndarray,
+             points: np.ndarray = _SAMPLES) -> np.ndarray:
+    """F (or G) at the ``points`` (fractions; default the five samples) of each of the pieces
+    [starts, starts + lengths] [s]: (K, len(points), ...), in one call of the series."""
+    values = series((starts[:, None] + points * lengths[:, None]).ravel())
+    return values.reshape((len(starts), len(points), *values.shape[1:]))
 
 
 def _magnus(gauss: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -415,8 +498,8 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
                     max_piece: float = MAX_PIECE, short: float = 0.0,
                     grid: Sequence[float] = (), keep: Sequence[float] = (),
                     references: References | None = None, outputs: Sequence[float] = (),
-                    G_series: FSeries | None = None, interpolated: bool = False
-                    ) -> tuple[Piece, ...]:
+                    G_series: FSeries | None = None, interpolated: bool = False,
+                    Qc: np.ndarray | None = None) -> tuple[Piece, ...]:
     """Cut [start, end] [s] into pieces whose error stays within ``tolerance``.
 
     The subdivision starts from ``stretches`` (segment boundaries, at most ``max_piece``
@@ -436,9 +519,9 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
     between output times rarely straddle a piece end (fewer distinct steps). Neighbouring
     pieces with the same F are merged, except across the ``keep`` times [s] (where the state
     jumps). All candidate pieces of one level of halving are sampled in one call of
-    ``F_series``. With ``G_series`` (times -> (N, n, m)) each piece carries its own G, the
-    G at its two Gauss points, and takes the mean of their noises (the error estimates judge
-    F alone). With ``interpolated``
+    ``F_series``. With ``G_series`` (times -> (N, n, m)) and the intensities ``Qc`` (m, m) each
+    piece carries its own G, the G at its two Gauss points, and takes the mean of their
+    noises, whose error is judged with F's (``end_ratios``). With ``interpolated``
     the outputs inside a piece are not judged here: each piece where F varies keeps its
     samples, and ``propagate`` interpolates the outputs inside it (``budget.engine.hermite``);
     a piece that fails is cut into the parts its end error predicts, and a stretch predicted to
@@ -446,6 +529,9 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
     whose passing parts are accepted without being judged one by one.
     """
     bounds = stretches(start, end, breakpoints, max_piece, grid)
+    if G_series is not None and Qc is None:
+        raise ValueError("a G that varies needs the intensities Qc it is judged with")
+    noise = None if G_series is None else (G_series, np.asarray(Qc, dtype=float))
     outputs = np.unique(np.asarray(outputs, dtype=float))
     judged = (references or balanced_references(F_series))(bounds)
     level = [(a, b, k) for k, (a, b) in enumerate(bounds.tolist())]
@@ -460,13 +546,10 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
             raise RuntimeError(f"the pieces do not converge: {len(level)} candidates between "
                                f"{spans[0, 0]:g} s and {spans[-1, 1]:g} s")
         samples = _sampled(F_series, spans[:, 0], lengths)
-        g_samples = None if G_series is None else _sampled(G_series, spans[:, 0], lengths)
-        end_error, inner_error = np.zeros(len(level)), np.zeros(len(level))
-        varies = np.flatnonzero(~np.all(samples == samples[:, :1], axis=(1, 2, 3)))
-        if len(varies):                 # five equal samples: no error (Magnus gives F itself)
-            end_error[varies], inner_error[varies] = piece_errors(
-                samples[varies], lengths[varies], judged[[level[i][2] for i in varies]],
-                not interpolated)
+        g = None if G_series is None else _sampled(G_series, spans[:, 0], lengths, _G_POINTS)
+        ratio, inner_error = end_ratios(samples, g, Qc, lengths,
+                                        judged[[k for _, _, k in level]], tolerance,
+                                        with_inner=not interpolated)
         if interpolated:
             inside = np.zeros(len(level), dtype=bool)
         elif len(outputs):
@@ -474,14 +557,9 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
                       > np.searchsorted(outputs, spans[:, 0], side="right"))
         else:
             inside = lengths > short
-        good = ((lengths <= MIN_PIECE)
-                | ((end_error <= tolerance * lengths / HORIZON)
-                   & (~inside | (inner_error <= tolerance))))
-        # the end error goes as h^5 against an allowance in h: parts of h / ratio^(1/4) meet
-        # it; the outputs inside need halving (the inner error's order is not that clean)
-        allowance = tolerance * lengths / HORIZON
-        ratio = np.divide(end_error, allowance, out=np.full_like(end_error, np.inf),
-                          where=allowance > 0)
+        good = (lengths <= MIN_PIECE) | ((ratio <= 1.0) & (~inside | (inner_error <= tolerance)))
+        # the ratio goes as h^4: parts of h / ratio^(1/4) meet the allowance; the outputs
+        # inside need halving (the inner error's order is not that clean)
         parts = np.where(interpolated & (ratio < np.inf),
                          np.clip(np.ceil(PARTS_MARGIN * ratio ** 0.25), 2, MAX_PARTS), 2)
         probed = np.flatnonzero(interpolated & first_level & ~good & (parts >= PROBE_PARTS))
@@ -489,12 +567,11 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
         if len(probed):
             parts[probed], verified[probed] = _probed_parts(
                 F_series, spans[probed], parts[probed], judged[[level[i][2] for i in probed]],
-                tolerance)
+                tolerance, noise)
         fine = np.flatnonzero(good)
         if len(fine):
             accepted += _magnus_pieces([level[i][:2] for i in fine], samples[fine],
-                                       None if G_series is None else g_samples[fine],
-                                       interpolated)
+                                       None if g is None else g[fine], interpolated)
         following = []
         for (a, b, k), passed, count, sure in zip(level, good, parts.astype(int).tolist(),
                                                   verified):
@@ -513,7 +590,8 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
         starts, lengths = spans[:, 0], spans[:, 1] - spans[:, 0]
         accepted += _magnus_pieces(
             spans.tolist(), _sampled(F_series, starts, lengths),
-            None if G_series is None else _sampled(G_series, starts, lengths), interpolated)
+            None if G_series is None else _sampled(G_series, starts, lengths, _G_POINTS),
+            interpolated)
     accepted.sort(key=lambda piece: piece.start)
     merged = [accepted[0]]
     for piece in accepted[1:]:
@@ -560,8 +638,9 @@ def _magnus_pieces(spans: Sequence[tuple[float, float]], samples: np.ndarray,
                    ) -> list[Piece]:
     """The constant-coefficient pieces of the ``spans`` [(start, end)] [s] from F at their
     five samples (K, 5, n, n) (F itself where they are all equal: no rounding from the fit),
-    and G from its samples (K, 5, n, m) where G varies; with ``keep_samples`` a piece whose F
-    or G varies keeps them. The Gauss points of all pieces come from one product."""
+    and G at the ``_G_POINTS`` (K, 11, n, m) where G varies (the piece's own G: the two at its
+    Gauss points); with ``keep_samples`` a piece whose F or G varies keeps its five samples of
+    both. The Gauss points of all pieces come from one product."""
     samples = np.asarray(samples, dtype=float)
     gauss = np.einsum("gs,ksij->gkij", _TO_GAUSS, samples)                # (2, K, n, n)
     first, second = gauss
@@ -572,8 +651,9 @@ def _magnus_pieces(spans: Sequence[tuple[float, float]], samples: np.ndarray,
     if g_samples is None:
         G, varies_G = [None] * len(spans), np.zeros(len(spans), dtype=bool)
     else:
-        G = np.einsum("gs,ksij->kgij", _TO_GAUSS, g_samples)          # (K, 2, n, m)
+        G = g_samples[:, len(_SAMPLES):len(_SAMPLES) + 2]                  # (K, 2, n, m)
         varies_G = ~np.all(g_samples == g_samples[:, :1], axis=(1, 2, 3))
+        g_samples = g_samples[:, :len(_SAMPLES)]
     zero = np.zeros(samples.shape[2:])
     zero.flags.writeable = False
     pieces = []
@@ -610,12 +690,14 @@ class _Steps:
     jump: np.ndarray
 
 
-def _steps(pieces: Sequence[Piece], times: np.ndarray, jump_times: Sequence[float] = ()
-           ) -> _Steps:
+def _steps(pieces: Sequence[Piece], times: np.ndarray, jump_times: Sequence[float] = (),
+           whole: frozenset[int] = frozenset()) -> _Steps:
     """The elementary steps over increasing ``times`` [s]; ``jump_times`` [s] are piece ends.
 
     An interval inside one piece and at most MAX_STEP long is one step (found for all such
-    intervals at once); the others are cut at piece ends and into parts of at most MAX_STEP.
+    intervals at once); the others are cut at piece ends and into parts of at most MAX_STEP,
+    except the pieces listed in ``whole``, which are one step of their own whatever their
+    length (their steps are taken by quadrature, ``piece_steps``, not by Van Loan).
     """
     times = np.asarray(times, dtype=float)
     if np.any(np.diff(times) <= 0):
@@ -634,14 +716,19 @@ def _steps(pieces: Sequence[Piece], times: np.ndarray, jump_times: Sequence[floa
     last = len(pieces) - 1
     start, target = times[:-1], times[1:]
     first = np.minimum(np.searchsorted(ends, start, side="right"), last)
-    simple = (((target <= ends[first]) | (first == last)) & (target - start <= MAX_STEP))
+    starts = np.array([p.start for p in pieces])
+    entire = (np.isin(first, list(whole)) & (start == starts[first])
+              & (target == ends[first]))
+    simple = (((target <= ends[first]) | (first == last))
+              & ((target - start <= MAX_STEP) | entire))
     rows: dict[int, list[tuple[int, float, int, int]]] = {}
     for index in np.flatnonzero(~simple):
         t, stop, cut = float(start[index]), float(target[index]), []
         while t < stop:
             k = min(int(np.searchsorted(ends, t, side="right")), last)
             end = min(pieces[k].end, stop) if k < last else stop
-            parts = int(np.ceil((end - t) / MAX_STEP))
+            entire = k in whole and t == pieces[k].start and end == pieces[k].end
+            parts = 1 if entire else int(np.ceil((end - t) / MAX_STEP))
             cut += [(k, (end - t) / parts, -1, -1)] * (parts - 1)
             cut.append((k, (end - t) / parts, -1, int(jump_at(end))))
             t = end
@@ -686,6 +773,16 @@ class _StepCache:
         """Phi, Phi' and Qd of a step of ``dt`` [s] on any piece (not cached)."""
         phi, qd = van_loan(piece.F, piece.noise(piece.input_noise(self.noise, self.Qc)), dt)
         return phi, np.ascontiguousarray(phi.T), qd
+
+    def whole_step_of(self, piece: Piece, G_series: FSeries | None):
+        """Phi, Phi' and Qd over the whole of any piece (not cached): where its G turns along
+        it, by quadrature with G from ``G_series`` at every node, as ``_whole_steps``."""
+        if not turning_pieces([piece], G_series) or not len(self.inputs):
+            return self.step_of(piece, piece.end - piece.start)
+        step = piece_steps(piece.F[None], node_columns([piece], G_series, self.inputs),
+                           np.array([piece.end - piece.start]))[0]
+        qd = step.total_noise(np.diag(self.Qc)[self.inputs])
+        return step.phi, np.ascontiguousarray(step.phi.T), 0.5 * (qd + qd.T)
 
     def total_table(self, k: int, dt: float, count: int):
         """Phi_r, Qd_r of r = 1..count equal steps (count, n, n) each, by the recursion."""
@@ -776,21 +873,39 @@ def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
             advance(0.7 * first / len(steps.piece))
 
 
-def _whole_steps(cache: _StepCache, pieces: Sequence[Piece], inputs: np.ndarray) -> dict:
+def turning_pieces(pieces: Sequence[Piece], G_series: FSeries | None) -> list[int]:
+    """The indices of the pieces whose G varies along them (their own G differs between its
+    Gauss points), where G comes from ``G_series``: their steps take the noise at every
+    quadrature node (``piece_steps``)."""
+    if G_series is None:
+        return []
+    return [k for k, piece in enumerate(pieces)
+            if piece.G is not None and not np.array_equal(piece.G[0], piece.G[1])]
+
+
+def _whole_steps(cache: _StepCache, pieces: Sequence[Piece], inputs: np.ndarray,
+                 G_series: FSeries | None = None) -> dict:
     """The steps over each whole piece whose F varies, all at once (``piece_steps``: one call
-    for the pieces on the model's G, one for those with their own), by piece index; each
-    also enters the cache as the total step of its length. A piece with r columns per input
-    has r times the quadrature nodes' responses of each input."""
+    for the pieces on the model's G, one for those with their own, one for those whose G
+    varies along them, taken from ``G_series`` at every node), by piece index; each also
+    enters the cache as the total step of its length. A piece with r columns per input has
+    r times the quadrature nodes' responses of each input."""
     varying = [k for k, piece in enumerate(pieces) if piece.samples is not None]
+    turning = turning_pieces(pieces, G_series)
     by_rows: dict[int, list[int]] = {}
     columns = {k: pieces[k].input_columns(cache.G, inputs) for k in varying}   # (r, k, n)
-    for k in varying:
+    for k in sorted(set(varying) - set(turning)):
         by_rows.setdefault(len(columns[k]), []).append(k)
     intensities = np.diag(cache.Qc)[inputs]
     whole = {}
-    for rows, chosen in by_rows.items():
+    groups = [(rows, chosen, None) for rows, chosen in by_rows.items()]
+    if turning:
+        groups.append((1, turning, node_columns([pieces[k] for k in turning], G_series,
+                                                 inputs)))
+    for rows, chosen, at_nodes in groups:
         lengths = np.array([pieces[k].end - pieces[k].start for k in chosen])
-        stacked = np.array([columns[k].reshape(-1, columns[k].shape[-1]) for k in chosen])
+        stacked = at_nodes if at_nodes is not None else np.array(
+            [columns[k].reshape(-1, columns[k].shape[-1]) for k in chosen])
         steps = piece_steps(np.array([pieces[k].F for k in chosen]), stacked, lengths)
         for k, h, step in zip(chosen, lengths.tolist(), steps):
             if rows > 1:                  # (c, n, r k) -> (r c, n, k): each row one more node
@@ -802,6 +917,20 @@ def _whole_steps(cache: _StepCache, pieces: Sequence[Piece], inputs: np.ndarray)
                                              0.5 * (total + total.T))
             whole[(k, round(h, 9))] = step
     return whole
+
+
+def node_columns(pieces: Sequence[Piece], G_series: FSeries, inputs: np.ndarray
+                  ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """The lifted noise columns (I + D) G(t) e_j of the unit ``inputs`` at fractions of the
+    ``pieces``, G from ``G_series`` (``budget.engine.piece_steps.NodeColumns``)."""
+    def at_nodes(chosen: np.ndarray, fractions: np.ndarray) -> np.ndarray:
+        starts = np.array([pieces[k].start for k in chosen.tolist()])
+        lengths = np.array([pieces[k].end - pieces[k].start for k in chosen.tolist()])
+        G = G_series((starts[:, None] + fractions[None, :] * lengths[:, None]).ravel())
+        G = G[:, :, inputs].reshape(len(chosen), len(fractions), G.shape[1], len(inputs))
+        lift = np.eye(G.shape[2]) + np.array([pieces[k].D for k in chosen.tolist()])
+        return np.swapaxes(lift[:, None] @ G, -1, -2)                    # (K, c, k, n)
+    return at_nodes
 
 
 def seen_through(R: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -991,7 +1120,8 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
     row = np.where(is_output, output, len(times) + np.cumsum(~is_output) - 1)
     marched = np.empty((len(times) + int((~is_output).sum()), *np.shape(P0)))
     marched[0] = P0
-    steps = _steps(pieces, march_times, [t for t, _ in jumps])
+    steps = _steps(pieces, march_times, [t for t, _ in jumps],
+                   frozenset(turning_pieces(pieces, G_series)))
     steps.reached[:] = np.where(steps.reached >= 0, row[steps.reached], -1)
     before: dict = {}
     _march_total(cache, steps, marched, jumps, advance, before)
@@ -1079,9 +1209,10 @@ def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
     lengths = np.array([middle - piece.start, piece.end - middle])
     halves = _magnus_pieces(((piece.start, middle), (middle, piece.end)),
                             _sampled(F_series, starts, lengths),
-                            None if G_series is None else _sampled(G_series, starts, lengths),
+                            None if G_series is None
+                            else _sampled(G_series, starts, lengths, _G_POINTS),
                             keep_samples=True)
-    phi, phi_t, qd = cache.step_of(halves[0], middle - piece.start)
+    phi, phi_t, qd = cache.whole_step_of(halves[0], G_series)
     P_middle = phi @ P_start @ phi_t + qd
     P_middle = 0.5 * (P_middle + P_middle.T)
     out = np.empty((len(at), *P_start.shape))
@@ -1122,7 +1253,7 @@ def mission_pieces(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndar
                              grid=(step, float(np.median(np.diff(source_times)))),
                              keep=jump_times, outputs=np.union1d(times, source_times),
                              references=covariance_references(F_series, noise, P0, jumps),
-                             G_series=G_series, interpolated=interpolated)
+                             G_series=G_series, interpolated=interpolated, Qc=Qc)
     return cut_at(pieces, source_times, F_series, G_series) if interpolated else pieces
 
 
@@ -1146,7 +1277,7 @@ def cut_at(pieces: Sequence[Piece], times: np.ndarray, F_series: FSeries,
     spans = np.array(parts)
     starts, lengths = spans[:, 0], spans[:, 1] - spans[:, 0]
     samples = _sampled(F_series, starts, lengths)
-    g = None if G_series is None else _sampled(G_series, starts, lengths)
+    g = None if G_series is None else _sampled(G_series, starts, lengths, _G_POINTS)
     replaced: dict[int, list[Piece]] = {}
     for k, piece in zip(owner, _magnus_pieces(parts, samples, g, True)):
         replaced.setdefault(k, []).append(piece)
@@ -1199,7 +1330,7 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
     inputs = np.flatnonzero(np.any(source_qc > 0, axis=0) | (np.diag(Qc) > 0))
     cache = _StepCache(pieces, G, Qc, inputs)
 
-    whole = _whole_steps(cache, pieces, inputs)
+    whole = _whole_steps(cache, pieces, inputs, G_series)
     P, interpolated = fill_interpolated(cache, pieces, times, np.array(P0, dtype=float), jumps,
                                         advance, F_series, G_series, tolerance)
 
@@ -1215,7 +1346,9 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
     kept = stack.shape if rows is None else (len(stack), rows.shape[1], rows.shape[1])
     source_P = np.empty((len(source_times), *kept))
     source_P[0] = stack if rows is None else seen_through(rows[0], stack)
-    _march_sources(cache, _steps(pieces, source_times, jump_times), stack, source_P, weights,
+    _march_sources(cache, _steps(pieces, source_times, jump_times,
+                                 frozenset(turning_pieces(pieces, G_series))),
+                   stack, source_P, weights,
                    jumps, whole, advance, rows)
     advance(1.0)
     marched = P[~interpolated]

@@ -28,11 +28,15 @@ from budget.engine.covariance import (
     DEFAULT_TOLERANCE,
     MAX_PIECE,
     MAX_STEP,
+    Piece,
     Propagation,
     check_covariance,
     mission_pieces,
+    node_columns,
     sandwich,
+    turning_pieces,
 )
+from budget.engine.piece_steps import piece_steps
 from budget.model.aiding import GnssMeasurements
 from budget.progress import Advance
 from budget.spec.types import Aiding
@@ -64,19 +68,48 @@ correlation scaling) are dropped from its factor: rounding, not noise [-]."""
 
 
 class _Steps:
-    """One step of a piece, cached by length: Phi, the total Qd and a factor L (J, n, r) of
-    the discrete noise of every unit input j, Qd_j = L_j L_j' (Qd = sum_j q_j Qd_j)."""
+    """One step of a piece, cached by length: Phi, the total Qd and a factor L (n, J, r) of
+    the discrete noise of every unit input j, Qd_j = L_j L_j' (Qd = sum_j q_j Qd_j). On a
+    piece whose G varies along it (``turning_pieces``) a step's noise depends on where it
+    lies, not only on its length: such steps are cached by start and length, taken at once
+    by quadrature with G at every node (``prepare``)."""
 
     def __init__(self, pieces, model):
         self.pieces = pieces
         self.inputs = np.flatnonzero(np.diag(model.Qc) > 0)
         self.G = model.G
+        self.G_series = model.G_series if model.varies_G else None
+        self.turning = frozenset(turning_pieces(pieces, self.G_series))
         self.total = np.diag(model.Qc)[self.inputs]
         self.n = len(model.states)
         self.cache: dict = {}
 
-    def __call__(self, k: int, dt: float):
-        key = (k, round(dt, 9))
+    def prepare(self, wanted: Sequence[tuple[int, float, float]]) -> None:
+        """The steps (piece index, start [s], length [s]) of ``wanted`` that lie on turning
+        pieces, all in one call of ``piece_steps``: responses r_ij = sqrt(w_i) expm(F u_i)
+        (I + D) G(end - u_i) e_j, which are also the factor of each unit input's noise."""
+        todo = sorted({(k, t, dt) for k, t, dt in wanted if k in self.turning
+                       and self._key(k, dt, t) not in self.cache})
+        if not todo or not len(self.inputs):
+            return
+        spans = [Piece(t, t + dt, self.pieces[k].F, self.pieces[k].D) for k, t, dt in todo]
+        steps = piece_steps(np.array([span.F for span in spans]),
+                            node_columns(spans, self.G_series, self.inputs),
+                            np.array([dt for _, _, dt in todo]))
+        for (k, t, dt), step in zip(todo, steps):
+            qd = np.tensordot(self.total, step.unit_noises(), 1)
+            self.cache[self._key(k, dt, t)] = (step.phi, np.ascontiguousarray(step.phi.T),
+                                               0.5 * (qd + qd.T),
+                                               np.transpose(step.responses, (1, 2, 0)))
+
+    def _key(self, k: int, dt: float, t: float) -> tuple:
+        if k in self.turning:
+            return (k, round(t, 9), round(dt, 9))
+        return (k, round(dt, 9))
+
+    def __call__(self, k: int, dt: float, t: float):
+        """The step of ``dt`` [s] on piece k from ``t`` [s]."""
+        key = self._key(k, dt, t)
         if key not in self.cache:
             piece = self.pieces[k]
             if len(self.inputs):                     # strapdown: G turns with the body
@@ -205,8 +238,9 @@ def aided_propagate(gnss: GnssMeasurements, fixes: np.ndarray, times: np.ndarray
     R, r_diagonal = np.diag(gnss.R), gnss.R
     ends = np.array([p.end for p in pieces])
 
-    routes = _routes(pieces, ends, events)
-    steps = [[cache(k, dt) for k, dt in route] for route in routes]
+    routes = _timed(_routes(pieces, ends, events), events)
+    cache.prepare([step for route in routes for step in route])
+    steps = [[cache(k, dt, t) for k, t, dt in route] for route in routes]
     P = np.array(model.P0, dtype=float)
     stack = np.array([s.P0 for s in model.sources]).reshape(len(model.sources), *P.shape)
     sources = _SourceBlocks(stack, source_qc[:, cache.inputs], gnss.source_r)
@@ -270,6 +304,19 @@ def _routes(pieces, ends: np.ndarray, events: np.ndarray) -> list[list[tuple[int
     return [[(k, length)] if plain else _substeps(pieces, ends, float(t), float(u))
             for k, length, plain, t, u in zip(first.tolist(), lengths, simple.tolist(),
                                               a.tolist(), b.tolist())]
+
+
+def _timed(routes: list[list[tuple[int, float]]], events: np.ndarray
+           ) -> list[list[tuple[int, float, float]]]:
+    """The routes' steps with their start times: (piece index, start [s], length [s])."""
+    timed = []
+    for route, t in zip(routes, events.tolist()):
+        steps = []
+        for k, dt in route:
+            steps.append((k, t, dt))
+            t += dt
+        timed.append(steps)
+    return timed
 
 
 def _substeps(pieces, ends: np.ndarray, a: float, b: float) -> list[tuple[int, float]]:

@@ -13,10 +13,16 @@ exponential (its remainder below 1e-17), and the parts
 chained: the responses of part q are Phi_part^q times those of the first part (same F). The
 pieces are processed in groups of equal p, as stacks: one batched product per Taylor term
 instead of one small product per piece and term.
+
+Where the noise input varies along a piece (a strapdown IMU's G turns with the body), the
+columns are taken at every node instead, r_ij = sqrt(w_i) expm(F u_i) L_j(end - u_i): the
+quadrature of the noise that enters at each time and is spread by F for the time left, exact
+for the constant F of the piece as far as the quadrature is.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +38,10 @@ norm^(d+1) / (d+1)! is below REMAINDER."""
 
 REMAINDER = 1e-17
 """Bound on the Taylor remainder relative to the exponential [-]."""
+
+NodeColumns = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""Lifted noise columns where they vary along the pieces: (piece indices (K,), fractions of
+the pieces from their starts (c,)) -> (K, c, k, n)."""
 
 CHUNK = 256
 """Pieces per stack (bounds the memory of the Taylor terms: CHUNK (DEGREE + 1) n² values)."""
@@ -65,8 +75,10 @@ def noises_of(responses: np.ndarray) -> np.ndarray:
     return columns @ np.swapaxes(columns, 1, 2)
 
 
-def piece_steps(F: np.ndarray, columns: np.ndarray, lengths: np.ndarray) -> list[PieceStep]:
-    """Steps of K pieces: F (K, n, n) [1/s], lifted noise columns (K, k, n), lengths (K,) [s]."""
+def piece_steps(F: np.ndarray, columns: np.ndarray | NodeColumns, lengths: np.ndarray
+                ) -> list[PieceStep]:
+    """Steps of K pieces: F (K, n, n) [1/s], lifted noise columns (K, k, n) or the function
+    giving them at the nodes (``NodeColumns``), lengths (K,) [s]."""
     F = np.asarray(F, dtype=float)
     _, (scale, _) = matrix_balance(np.abs(F).max(axis=0), permute=False, separate=True)
     ratio = scale[None, :] / scale[:, None]
@@ -79,11 +91,23 @@ def piece_steps(F: np.ndarray, columns: np.ndarray, lengths: np.ndarray) -> list
         for start in range(0, len(chosen), CHUNK):
             group = chosen[start:start + CHUNK]
             parts = 2 ** int(p)
-            steps = _group(balanced[group], columns[group] / scale, lengths[group] / parts,
-                           parts)
+            if callable(columns):
+                at = _node_fractions(parts)
+                chosen_columns = columns(group, at).reshape(len(group), parts, len(NODES),
+                                                            -1, len(scale)) / scale
+            else:
+                chosen_columns = columns[group] / scale
+            steps = _group(balanced[group], chosen_columns, lengths[group] / parts, parts)
             for index, (phi, responses) in zip(group.tolist(), steps):
                 out[index] = PieceStep(phi / ratio, responses * scale[None, :, None])
     return out
+
+
+def _node_fractions(parts: int) -> np.ndarray:
+    """Where the nodes of a piece of ``parts`` equal parts lie, as fractions of it from its
+    start (parts * nodes,): part q counted back from the end, its nodes u back from its end."""
+    back = (np.arange(parts)[:, None] + 0.5 * (NODES[None, :] + 1.0)) / parts
+    return (1.0 - back).ravel()
 
 
 def _degree(norm: float) -> int:
@@ -98,7 +122,8 @@ def _degree(norm: float) -> int:
 
 
 def _group(A: np.ndarray, columns: np.ndarray, h: np.ndarray, parts: int):
-    """Balanced stacks: A (G, n, n), columns (G, k, n), part length h (G,), parts per piece."""
+    """Balanced stacks: A (G, n, n), columns (G, k, n), or (G, parts, nodes, k, n) at every
+    node (``_node_fractions``), part length h (G,), parts per piece."""
     G, n, _ = A.shape
     scaled = A * h[:, None, None]
     degree = _degree(float(np.abs(scaled).sum(axis=1).max()))
@@ -109,14 +134,21 @@ def _group(A: np.ndarray, columns: np.ndarray, h: np.ndarray, parts: int):
     fractions = np.concatenate([0.5 * (NODES + 1.0), [1.0]])
     weights = fractions[:, None] ** np.arange(degree + 1)                          # (9, d+1)
     exps = np.tensordot(weights, terms, 1)                                          # (9, G, n, n)
-    response = exps[:-1] @ np.swapaxes(columns, 1, 2)[None]                        # (8, G, n, k)
-    response = response * np.sqrt(0.5 * h[None, :, None, None] * NODE_WEIGHTS[:, None, None,
-                                                                              None])
+    weight = np.sqrt(0.5 * h[None, :, None, None] * NODE_WEIGHTS[:, None, None, None])
     part = exps[-1]
-    blocks = [response]
-    power = part
-    for _ in range(1, parts):
-        blocks.append(power[None] @ response)
-        power = power @ part
+    if columns.ndim == 3:                        # the same columns at every node and part
+        response = (exps[:-1] @ np.swapaxes(columns, 1, 2)[None]) * weight     # (8, G, n, k)
+        blocks = [response]
+        power = part
+        for _ in range(1, parts):
+            blocks.append(power[None] @ response)
+            power = power @ part
+    else:
+        at_nodes = np.moveaxis(np.swapaxes(columns, -1, -2), 2, 0)          # (8, G, p, n, k)
+        power = np.broadcast_to(np.eye(n), part.shape)
+        blocks = []
+        for q in range(parts):
+            blocks.append(power[None] @ ((exps[:-1] @ at_nodes[:, :, q]) * weight))
+            power = power @ part
     responses = np.concatenate(blocks)                                              # (8p, G, n, k)
     return [(power[g], responses[:, g]) for g in range(G)]
