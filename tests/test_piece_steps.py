@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
-from budget.engine.piece_steps import piece_steps
+from budget.engine.piece_steps import node_transports, piece_steps
 
 RATE = 0.05
 """How fast the columns turn [rad/s]."""
@@ -51,6 +51,12 @@ def test_noise_of_turning_columns_is_the_integral(length):
     assert np.allclose(step.unit_noises(), exact, rtol=1e-9, atol=1e-12 * np.abs(exact).max())
     still = piece_steps(F[None], columns[None], np.array([length]))[0].unit_noises()
     assert np.abs(still - exact).max() > 1e-3 * np.abs(exact).max()   # the turn matters
+    # the aided filter's route: the nodes' transitions of the length, times the columns
+    phi, transports, fractions = node_transports(F, length)
+    responses = transports @ np.swapaxes(turned(columns, start + fractions * length), 1, 2)
+    noises = np.einsum("cik,cjk->kij", responses, responses)
+    assert np.allclose(phi, expm(F * length), rtol=1e-12, atol=1e-14)
+    assert np.allclose(noises, exact, rtol=1e-9, atol=1e-12 * np.abs(exact).max())
 
 
 def test_columns_that_do_not_turn_give_the_constant_step():

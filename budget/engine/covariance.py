@@ -1441,7 +1441,8 @@ def propagate_ode(F_series: FSeries, noise: np.ndarray | FSeries, P0: np.ndarray
 
 def sample_linear(pieces: Sequence[Piece], G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
                   times: np.ndarray, runs: int, seed: int, jumps: Jumps = ()) -> np.ndarray:
-    """Monte Carlo of the same linear model by exact discrete sampling with Phi and Qd.
+    """Monte Carlo of the same linear model by exact discrete sampling with Phi and Qd, for a
+    model whose G is constant (each piece's noise as one of constant coefficients).
 
     Draws x0 ~ N(0, P0) and, over each step, x <- Phi x + w with w ~ N(0, Qd), for ``runs``
     runs at once; x <- J x at each jump (time [s], J), whose time must be a piece end.

@@ -28,15 +28,13 @@ from budget.engine.covariance import (
     DEFAULT_TOLERANCE,
     MAX_PIECE,
     MAX_STEP,
-    Piece,
     Propagation,
     check_covariance,
     mission_pieces,
-    node_columns,
     sandwich,
     turning_pieces,
 )
-from budget.engine.piece_steps import piece_steps
+from budget.engine.piece_steps import node_transports
 from budget.model.aiding import GnssMeasurements
 from budget.progress import Advance
 from budget.spec.types import Aiding
@@ -67,40 +65,68 @@ FACTOR_CUT = 1e-15
 correlation scaling) are dropped from its factor: rounding, not noise [-]."""
 
 
+TURNING_BATCH = 256
+"""Steps on turning pieces whose noises are computed together, ahead of their use [steps]:
+each has a noise of its own, so the batch bounds the memory they hold."""
+
+
 class _Steps:
     """One step of a piece, cached by length: Phi, the total Qd and a factor L (n, J, r) of
     the discrete noise of every unit input j, Qd_j = L_j L_j' (Qd = sum_j q_j Qd_j). On a
     piece whose G varies along it (``turning_pieces``) a step's noise depends on where it
-    lies, not only on its length: such steps are cached by start and length, taken at once
-    by quadrature with G at every node (``prepare``)."""
+    lies, not only on its length: such steps are taken by quadrature with G at every node,
+    TURNING_BATCH at a time in the order they are asked for (``prepare``)."""
 
     def __init__(self, pieces, model):
         self.pieces = pieces
         self.inputs = np.flatnonzero(np.diag(model.Qc) > 0)
         self.G = model.G
         self.G_series = model.G_series if model.varies_G else None
-        self.turning = frozenset(turning_pieces(pieces, self.G_series))
+        self.turning = frozenset(turning_pieces(pieces, self.G_series)
+                                 if len(self.inputs) else ())
         self.total = np.diag(model.Qc)[self.inputs]
         self.n = len(model.states)
         self.cache: dict = {}
+        self.queue: list[tuple[int, float, float]] = []
+        self.batch: dict = {}
 
     def prepare(self, wanted: Sequence[tuple[int, float, float]]) -> None:
-        """The steps (piece index, start [s], length [s]) of ``wanted`` that lie on turning
-        pieces, all in one call of ``piece_steps``: responses r_ij = sqrt(w_i) expm(F u_i)
-        (I + D) G(end - u_i) e_j, which are also the factor of each unit input's noise."""
-        todo = sorted({(k, t, dt) for k, t, dt in wanted if k in self.turning
-                       and self._key(k, dt, t) not in self.cache})
-        if not todo or not len(self.inputs):
-            return
-        spans = [Piece(t, t + dt, self.pieces[k].F, self.pieces[k].D) for k, t, dt in todo]
-        steps = piece_steps(np.array([span.F for span in spans]),
-                            node_columns(spans, self.G_series, self.inputs),
-                            np.array([dt for _, _, dt in todo]))
-        for (k, t, dt), step in zip(todo, steps):
-            qd = np.tensordot(self.total, step.unit_noises(), 1)
-            self.cache[self._key(k, dt, t)] = (step.phi, np.ascontiguousarray(step.phi.T),
-                                               0.5 * (qd + qd.T),
-                                               np.transpose(step.responses, (1, 2, 0)))
+        """The steps (piece index, start [s], length [s]) that will be asked for, in order:
+        those on turning pieces are computed from them, a batch at a time."""
+        self.queue = [(k, t, dt) for k, t, dt in wanted if k in self.turning]
+        self.queue.reverse()                                     # popped from the end
+
+    def _next_batch(self) -> None:
+        """The next TURNING_BATCH steps on turning pieces: for each (piece, length) the
+        transitions from the quadrature nodes to the step's end (``node_transports``), and
+        for each step its responses r_ij = sqrt(w_i) expm(F u_i) (I + D) G(end - u_i) e_j,
+        G at every node from one call of the series; the responses are also the factors of
+        the unit inputs' noises."""
+        chunk = [self.queue.pop() for _ in range(min(TURNING_BATCH, len(self.queue)))]
+        lengths: dict = {}
+        for k, t, dt in chunk:
+            lengths.setdefault((k, round(dt, 9)), []).append((t, dt))
+        groups = []
+        for (k, _), steps in lengths.items():
+            phi, transports, fractions = node_transports(self.pieces[k].F, steps[0][1])
+            places = np.array([t for t, _ in steps])[:, None] + fractions * steps[0][1]
+            groups.append((k, steps, phi, transports, places))
+        G = self.G_series(np.concatenate([group[4].ravel() for group in groups]))
+        G = G[:, :, self.inputs]
+        self.batch, at = {}, 0
+        for k, steps, phi, transports, places in groups:
+            count, nodes = places.shape
+            columns = ((np.eye(self.n) + self.pieces[k].D)
+                       @ G[at:at + count * nodes].reshape(count, nodes, self.n, -1))
+            at += count * nodes
+            responses = transports[None] @ columns                    # (count, c, n, J)
+            flat = np.moveaxis(responses * np.sqrt(self.total), 3, 1).reshape(
+                count, -1, self.n)                                      # (count, J c, n)
+            qd = np.swapaxes(flat, 1, 2) @ flat
+            phi_t = np.ascontiguousarray(phi.T)
+            for (t, dt), noise, response in zip(steps, qd, responses):
+                self.batch[self._key(k, dt, t)] = (phi, phi_t, 0.5 * (noise + noise.T),
+                                                   np.transpose(response, (1, 2, 0)))
 
     def _key(self, k: int, dt: float, t: float) -> tuple:
         if k in self.turning:
@@ -110,6 +136,12 @@ class _Steps:
     def __call__(self, k: int, dt: float, t: float):
         """The step of ``dt`` [s] on piece k from ``t`` [s]."""
         key = self._key(k, dt, t)
+        if k in self.turning:
+            if key not in self.batch:
+                self._next_batch()
+            if key not in self.batch:
+                raise RuntimeError(f"the step at {t:g} s on a turning piece was not prepared")
+            return self.batch[key]
         if key not in self.cache:
             piece = self.pieces[k]
             if len(self.inputs):                     # strapdown: G turns with the body
@@ -240,7 +272,6 @@ def aided_propagate(gnss: GnssMeasurements, fixes: np.ndarray, times: np.ndarray
 
     routes = _timed(_routes(pieces, ends, events), events)
     cache.prepare([step for route in routes for step in route])
-    steps = [[cache(k, dt, t) for k, t, dt in route] for route in routes]
     P = np.array(model.P0, dtype=float)
     stack = np.array([s.P0 for s in model.sources]).reshape(len(model.sources), *P.shape)
     sources = _SourceBlocks(stack, source_qc[:, cache.inputs], gnss.source_r)
@@ -264,7 +295,8 @@ def aided_propagate(gnss: GnssMeasurements, fixes: np.ndarray, times: np.ndarray
             source_out[share_index[i]] = sources.current()
         if i == last:
             break
-        for number, (phi, phi_t, qd, factor) in enumerate(steps[i]):
+        for number, (phi, phi_t, qd, factor) in enumerate(cache(k, dt, t)
+                                                          for k, t, dt in routes[i]):
             if number == 0 and is_fix[i]:
                 # Joseph update and step at once: P <- M P M' + (Phi K) R (Phi K)' + Qd
                 H = H_all[fix_number[i]]

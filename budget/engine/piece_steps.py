@@ -103,6 +103,25 @@ def piece_steps(F: np.ndarray, columns: np.ndarray | NodeColumns, lengths: np.nd
     return out
 
 
+def node_transports(F: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For steps of ``length`` [s] with the constant F (n, n) [1/s]: the transition Phi
+    (n, n), the weighted transitions sqrt(w_i) expm(F u_i) from each quadrature node to the
+    step's end (c, n, n), and the nodes' places as fractions of the step from its start
+    (c,): a step's responses to columns L_j(t) at those places are the products of the two.
+    Steps of one length on one piece share them, whatever their noise."""
+    F = np.asarray(F, dtype=float)
+    _, (scale, _) = matrix_balance(np.abs(F), permute=False, separate=True)
+    ratio = scale[None, :] / scale[:, None]
+    balanced = F * ratio
+    norm = np.abs(balanced).sum(axis=0).max() * length
+    parts = 2 ** max(0, int(np.ceil(np.log2(max(norm, 1e-300)))))
+    n = len(F)
+    identity = np.eye(n) / scale                                # columns e_i, balanced
+    phi, responses = _group(balanced[None], identity[None], np.array([length / parts]),
+                            parts)[0]                           # (c, n, n): node, state, e_j
+    return phi / ratio, responses * scale[None, :, None], _node_fractions(parts)
+
+
 def _node_fractions(parts: int) -> np.ndarray:
     """Where the nodes of a piece of ``parts`` equal parts lie, as fractions of it from its
     start (parts * nodes,): part q counted back from the end, its nodes u back from its end."""
