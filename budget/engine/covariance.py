@@ -893,8 +893,9 @@ def _whole_steps(cache: _StepCache, pieces: Sequence[Piece], inputs: np.ndarray,
     varying = [k for k, piece in enumerate(pieces) if piece.samples is not None]
     turning = turning_pieces(pieces, G_series)
     by_rows: dict[int, list[int]] = {}
-    columns = {k: pieces[k].input_columns(cache.G, inputs) for k in varying}   # (r, k, n)
-    for k in sorted(set(varying) - set(turning)):
+    columns = {k: pieces[k].input_columns(cache.G, inputs)                   # (r, k, n)
+               for k in sorted(set(varying) - set(turning))}
+    for k in columns:
         by_rows.setdefault(len(columns[k]), []).append(k)
     intensities = np.diag(cache.Qc)[inputs]
     whole = {}
