@@ -108,18 +108,11 @@ def node_transports(F: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarra
     (n, n), the weighted transitions sqrt(w_i) expm(F u_i) from each quadrature node to the
     step's end (c, n, n), and the nodes' places as fractions of the step from its start
     (c,): a step's responses to columns L_j(t) at those places are the products of the two.
-    Steps of one length on one piece share them, whatever their noise."""
+    Steps of one length on one piece share them, whatever their noise. They are the
+    responses of ``piece_steps`` to the unit columns e_j."""
     F = np.asarray(F, dtype=float)
-    _, (scale, _) = matrix_balance(np.abs(F), permute=False, separate=True)
-    ratio = scale[None, :] / scale[:, None]
-    balanced = F * ratio
-    norm = np.abs(balanced).sum(axis=0).max() * length
-    parts = 2 ** max(0, int(np.ceil(np.log2(max(norm, 1e-300)))))
-    n = len(F)
-    identity = np.eye(n) / scale                                # columns e_i, balanced
-    phi, responses = _group(balanced[None], identity[None], np.array([length / parts]),
-                            parts)[0]                           # (c, n, n): node, state, e_j
-    return phi / ratio, responses * scale[None, :, None], _node_fractions(parts)
+    step = piece_steps(F[None], np.eye(len(F))[None], np.array([float(length)]))[0]
+    return step.phi, step.responses, _node_fractions(len(step.responses) // len(NODES))
 
 
 def _node_fractions(parts: int) -> np.ndarray:
