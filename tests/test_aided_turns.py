@@ -18,9 +18,11 @@ from budget.model.aiding import gnss_measurements
 from budget.spec.loader import load_spec
 
 
-def kalman_loop(gnss, times: np.ndarray, fixes: np.ndarray) -> np.ndarray:
+def kalman_loop(gnss, times: np.ndarray, fixes: np.ndarray,
+                boundaries: np.ndarray = np.array([])) -> np.ndarray:
     """P at ``times`` [s] (before the fix at that time), from solve_ivp steps and Joseph
-    updates at the ``fixes`` [s]."""
+    updates at the ``fixes`` [s]; the integration also stops at the segment ``boundaries``
+    [s], where F jumps, and applies the model's jumps of the state."""
     model = gnss.model
     n = len(model.states)
     R = np.diag(gnss.R)
@@ -31,10 +33,14 @@ def kalman_loop(gnss, times: np.ndarray, fixes: np.ndarray) -> np.ndarray:
         P = y.reshape(n, n)
         return (F @ P + P @ F.T + G @ model.Qc @ G.T).ravel()
 
-    events = np.union1d(times, fixes)
+    jumps = {float(t): J for t, J in model.jumps if times[0] < t < times[-1]}
+    inside = boundaries[(boundaries > times[0]) & (boundaries < times[-1])]
+    events = np.union1d(np.union1d(times, fixes), np.union1d(inside, list(jumps)))
     P = np.array(model.P0, dtype=float)
     out = {}
     for i, t in enumerate(events.tolist()):
+        if t in jumps:
+            P = jumps[t] @ P @ jumps[t].T
         if t in times:
             out[t] = P.copy()
         if t in fixes:
@@ -74,3 +80,38 @@ def test_aided_orbit_with_noises_unequal_per_axis_follows_a_kalman_loop(tmp_path
     reached = expected > 1e-9 * expected.max(axis=0, keepdims=True)
     error = np.abs(got[reached] / expected[reached] - 1).max()
     assert error < 1e-6, f"{error:.2e}"
+
+
+def test_outputs_and_fixes_inside_pieces_follow_a_kalman_loop(tmp_path):
+    # A turn at -5 deg/s, then a speed step into a turn at 4 deg/s; fixes at 0.7 Hz with a
+    # 30 s outage, outputs every 0.3 s: fixes and outputs fall inside the pieces. A step to a
+    # time inside a piece once took the piece's constant F, wrong at first order in F's
+    # variation, and each fix inside a piece restarted that error: 1.8e-4 off here (1.1e-3
+    # on the shipped uav-selection-aided example). With the steps mapped by inner_step_maps
+    # and the residual judged over the piece's quarters: 1.9e-5, within the tolerance 1e-4.
+    path = tmp_path / "inside.toml"
+    path.write_text('title = "fixes inside pieces"\n[mission]\nduration = "100 s"\n'
+                    'output_step = "0.3 s"\nstart = { latitude = "45 deg", longitude = "10 deg",'
+                    ' altitude = "500 m" }\n'
+                    '[[mission.segments]]\nduration = "60 s"\nspeed = "10 m/s"\n'
+                    'heading = "0 deg"\nturn_rate = "-5 deg/s"\n'
+                    '[[mission.segments]]\nduration = "40 s"\nspeed = "25 m/s"\n'
+                    'heading = "0 deg"\nturn_rate = "4 deg/s"\n'
+                    + GENERATED_STRAPDOWN +
+                    '[aiding]\nrate = "0.7 Hz"\nposition = "1.5 m"\nvelocity = "0.05 m/s"\n'
+                    'outages = [{ start = "40 s", duration = "30 s" }]\n')
+    spec = load_spec(str(path))
+    trajectory = nominal_trajectory(spec)
+    gnss = gnss_measurements(build_model(spec, trajectory), spec.aiding)
+    times, share_times, _ = time_grids(spec)
+    result = propagate_aided(gnss, spec, times, share_times)
+    fixes = fix_times(spec.aiding, spec.mission.duration)
+    inside = [p for p in result.pieces
+              if np.any((fixes > p.start) & (fixes < p.end)) and p.D.any()]
+    assert inside, "no fix falls inside a piece whose F varies: the case tests nothing"
+    reference = kalman_loop(gnss, times, fixes, np.asarray(trajectory.segment_times))
+    expected = np.sqrt(np.diagonal(reference, axis1=1, axis2=2))[1:]
+    got = np.sqrt(np.clip(np.diagonal(result.P, axis1=1, axis2=2), 0.0, None))[1:]
+    reached = expected > 1e-9 * expected.max(axis=0, keepdims=True)
+    error = np.abs(got[reached] / expected[reached] - 1).max()
+    assert error < 1e-4, f"{error:.2e}"

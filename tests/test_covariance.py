@@ -228,3 +228,37 @@ def test_a_piece_with_its_own_G_takes_the_mean_noise_of_its_gauss_points():
     _, total = van_loan(F, piece.noise(piece.input_noise(None, Qc)), 8.0)
     np.testing.assert_allclose(total, np.tensordot(np.diag(Qc), all_units, 1), rtol=1e-9,
                                atol=1e-12 * np.abs(total).max())
+
+
+def test_steps_inside_a_piece_are_exact_to_first_order_in_the_variation_of_F():
+    # F(t) = A + B sin(w t) over a 10 s piece: the piece's constant Magnus F takes a step
+    # from its start to an inner time with an error first order in F's variation; mapped by
+    # inner_step_maps, (I + C(x)) expm(F x h), it is exact to that order, and the maps vanish
+    # at the piece's end, so steps chain to the piece's own transition.
+    from scipy.integrate import solve_ivp
+    from scipy.linalg import expm
+
+    from budget.engine.covariance import _magnus_pieces, inner_step_maps, sampled
+
+    rng = np.random.default_rng(3)
+    A, B = 0.004 * rng.normal(size=(2, 4, 4))
+    w, h = 0.1, 10.0
+
+    def F_series(at):
+        return A + np.sin(w * np.asarray(at))[:, None, None] * B
+
+    samples = sampled(F_series, np.array([0.0]), np.array([h]))
+    piece = _magnus_pieces([(0.0, h)], samples)[0]
+    for x in (0.25, 0.5, 0.8):
+        exact = solve_ivp(lambda t, y: (F_series([t])[0] @ y.reshape(4, 4)).ravel(), (0.0, x * h),
+                          np.eye(4).ravel(), rtol=1e-12, atol=1e-14).y[:, -1].reshape(4, 4)
+        plain = expm(piece.F * x * h)
+        _, after, _ = inner_step_maps(samples, np.array([h]), piece.D[None],
+                                      np.array([0.0]), np.array([x]))
+        mapped = after[0] @ plain
+        plain_error = np.abs(plain - exact).max()
+        assert plain_error > 1e-3
+        assert np.abs(mapped - exact).max() < plain_error / 30      # 90x to 220x here
+    _, at_end, lift = inner_step_maps(samples, np.array([h]), piece.D[None],
+                                      np.array([0.0]), np.array([1.0]))
+    np.testing.assert_allclose(at_end[0], np.eye(4), atol=1e-12)

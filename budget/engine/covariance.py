@@ -120,15 +120,63 @@ _TO_GAUSS = _lagrange(_GAUSS)
 _TO_HALVES = _lagrange(np.concatenate([0.5 * _GAUSS, 0.5 + 0.5 * _GAUSS]))
 """The same for the Gauss points of the two halves of a piece."""
 
-_INNER = np.array([0.25, 0.5, 0.75])
-_INTEGRALS = np.array([[np.polynomial.polynomial.polyval(
-    x, np.polynomial.polynomial.polyint(np.polynomial.polynomial.polyfit(
-        _SAMPLES, np.eye(len(_SAMPLES))[i], len(_SAMPLES) - 1))) for i in range(len(_SAMPLES))]
-    for x in _INNER])
-"""Weights (3, 5) giving the integral of F from a piece's start to its inner quarter points,
-per unit length, from its five samples (the quartic through them)."""
-
 MAGNUS = np.sqrt(3.0) / 12.0
+
+
+def _drift_polynomials() -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients (lowest first, (7, 5)) of W_i(x) = int_0^x l_i - x int_0^1 l_i and of its
+    antiderivative, for the Lagrange basis l_i of the five samples: C(x) = h sum_i W_i(x) F_i
+    is the integral of F - mean(F) from a piece's start to the fraction x of it."""
+    basis = [np.polynomial.polynomial.polyfit(_SAMPLES, np.eye(5)[i], 4) for i in range(5)]
+    drift = np.zeros((7, 5))
+    for i, coefficients in enumerate(basis):
+        integral = np.polynomial.polynomial.polyint(coefficients)
+        integral[1] -= np.polynomial.polynomial.polyval(1.0, integral)
+        drift[:len(integral), i] = integral
+    area = np.array([np.polynomial.polynomial.polyint(drift[:6, i]) for i in range(5)]).T
+    return drift, area
+
+
+_DRIFT, _DRIFT_AREA = _drift_polynomials()
+
+_RESIDUAL_NODES = np.concatenate([quarter + 0.25 * _GAUSS
+                                  for quarter in (0.0, 0.25, 0.5, 0.75)])
+"""Two Gauss points in each quarter of a piece, as fractions of it: the residual error of an
+inner step is integrated over them, quarter by quarter."""
+
+_TO_RESIDUAL = _lagrange(_RESIDUAL_NODES)
+_DRIFT_AT_RESIDUAL = np.polynomial.polynomial.polyval(_RESIDUAL_NODES, _DRIFT).T   # (6, 5)
+_MEAN = np.array([np.polynomial.polynomial.polyval(1.0, np.polynomial.polynomial.polyint(
+    np.polynomial.polynomial.polyfit(_SAMPLES, np.eye(5)[i], 4))) for i in range(5)])
+"""Weights (5,) giving the mean of F over a piece from its five samples."""
+
+
+def inner_step_maps(samples: np.ndarray, lengths: np.ndarray, D: np.ndarray,
+                    start: np.ndarray, end: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The maps that make a step inside a piece exact to first order in F's variation.
+
+    A piece takes F as its constant Magnus value; the transition from its start to a time
+    inside it is then wrong by the integral of F - mean(F) up to there, C(x) (to first
+    order), the noise taken in by the mean of C over the step instead. With x = (I + C) y,
+    y follows the piece's constant F exactly to that order, so the step from the fraction
+    x1 to x2 of the piece is Phi' = (I + C(x2)) Phi (I + C(x1))^-1 and its noise
+    Qd' = K Qd K' with K = I + C(x2) - mean_step(C) - D (the piece's noise lift D already
+    in Qd); such steps chain to the piece's own transition, C vanishing at both ends.
+
+    samples : (N, 5, n, n) F at each piece's five samples [1/s]; lengths : (N,) the
+    pieces' [s]; D : (N, n, n) their noise lifts; start, end : (N,) the step's fractions of
+    its piece [-]. Returns (I + C(x1), I + C(x2), K), each (N, n, n).
+    """
+    poly = np.polynomial.polynomial.polyval
+    count, n = len(samples), samples.shape[-1]
+    width = np.where(end > start, end - start, 1.0)
+    weights = np.stack([poly(start, _DRIFT), poly(end, _DRIFT),
+                        (poly(end, _DRIFT_AREA) - poly(start, _DRIFT_AREA)) / width], axis=1)
+    flat = samples.reshape(count, 5, n * n) * lengths[:, None, None]
+    C1, C2, mean = np.swapaxes(weights.T @ flat, 0, 1).reshape(3, count, n, n)
+    eye = np.eye(n)
+    return eye + C1, eye + C2, eye + C2 - mean - D
 
 _G_POINTS = np.concatenate([_SAMPLES, _GAUSS, 0.5 * _GAUSS, 0.5 + 0.5 * _GAUSS])
 """Where G is sampled on a piece whose G varies, as fractions of it: the five samples of F,
@@ -326,9 +374,16 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
 
     - end: one fourth-order Magnus step over the piece against two over its halves, on the
       transition matrix: an estimate of the error at the piece's end, of order h^5;
-    - inner: the largest integral of F - F_piece from the start to a quarter point, the
-      first-order error of the transition to an output inside the piece (zeros without
-      ``with_inner``).
+    - inner: the error of a step from the piece's start to a quarter point once mapped by
+      ``inner_step_maps`` (exact to first order in F's variation), the largest over the
+      three: the integral of what those maps leave out, [h mean(F), C] + h (F - mean(F)) C
+      less the Magnus term h (F_piece - mean(F)), with C the integral of F - mean(F) (the
+      generator of the mapped state to second order; zeros without ``with_inner``).
+
+      It is at least the sum of the measures of that integral over the four quarters: a
+      fix of the aided filter inside a piece restarts the chain of inner steps, so their
+      errors no longer cancel at the piece's end; over the steps between fixes they add up
+      to at most that sum.
     """
     from scipy.linalg import expm
 
@@ -348,9 +403,13 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
 
     if not with_inner:
         return measure(end), np.zeros(len(lengths))
-    inner = (np.tensordot(_INTEGRALS, scaled, (1, 1)) * h
-             - _INNER[:, None, None, None] * whole[None])               # (3, N, n, n)
-    return measure(end), measure(inner).max(axis=0)
+    mean = np.tensordot(_MEAN, scaled, (0, 1)) * h                        # h mean(F)
+    drift = np.tensordot(_DRIFT_AT_RESIDUAL, scaled, (1, 1)) * h           # C (8, N, n, n)
+    varying = np.tensordot(_TO_RESIDUAL, scaled, (1, 1)) * h - mean        # h (F - mean F)
+    residual = (mean @ drift - drift @ mean + varying @ drift - (whole - mean))
+    quarters = 0.125 * (residual[0::2] + residual[1::2])                   # (4, N, n, n)
+    inner = measure(np.cumsum(quarters[:3], axis=0)).max(axis=0)
+    return measure(end), np.maximum(inner, measure(quarters).sum(axis=0))
 
 
 def _judging_scales(references: np.ndarray
@@ -437,8 +496,8 @@ def _ratios(F_series: FSeries, starts: np.ndarray, lengths: np.ndarray, referenc
             tolerance: float, noise: NoiseInput = None) -> np.ndarray:
     """End error over allowance (K,) of the pieces [starts, starts + lengths] [s], as
     ``end_ratios`` (F's and, with ``noise``, the noise's)."""
-    samples = _sampled(F_series, starts, lengths)
-    g = None if noise is None else _sampled(noise[0], starts, lengths, _G_POINTS)
+    samples = sampled(F_series, starts, lengths)
+    g = None if noise is None else sampled(noise[0], starts, lengths, _G_POINTS)
     return end_ratios(samples, g, None if noise is None else noise[1], lengths, references,
                       tolerance, with_inner=False)[0]
 
@@ -477,7 +536,7 @@ def end_ratios(samples: np.ndarray, g: np.ndarray | None, Qc: np.ndarray | None,
     return ratio, inner
 
 
-def _sampled(series: FSeries, starts: np.ndarray, lengths: np.ndarray,
+def sampled(series: FSeries, starts: np.ndarray, lengths: np.ndarray,
              points: np.ndarray = _SAMPLES) -> np.ndarray:
     """F (or G) at the ``points`` (fractions; default the five samples) of each of the pieces
     [starts, starts + lengths] [s]: (K, len(points), ...), in one call of the series."""
@@ -545,8 +604,8 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
         if len(level) * len(_SAMPLES) * states**2 * 8 > MAX_CANDIDATES:
             raise RuntimeError(f"the pieces do not converge: {len(level)} candidates between "
                                f"{spans[0, 0]:g} s and {spans[-1, 1]:g} s")
-        samples = _sampled(F_series, spans[:, 0], lengths)
-        g = None if G_series is None else _sampled(G_series, spans[:, 0], lengths, _G_POINTS)
+        samples = sampled(F_series, spans[:, 0], lengths)
+        g = None if G_series is None else sampled(G_series, spans[:, 0], lengths, _G_POINTS)
         ratio, inner_error = end_ratios(samples, g, Qc, lengths,
                                         judged[[k for _, _, k in level]], tolerance,
                                         with_inner=not interpolated)
@@ -589,8 +648,8 @@ def constant_pieces(F_series: FSeries, start: float, end: float,
         spans = np.array([(a, b) for a, b, _ in trusted])
         starts, lengths = spans[:, 0], spans[:, 1] - spans[:, 0]
         accepted += _magnus_pieces(
-            spans.tolist(), _sampled(F_series, starts, lengths),
-            None if G_series is None else _sampled(G_series, starts, lengths, _G_POINTS),
+            spans.tolist(), sampled(F_series, starts, lengths),
+            None if G_series is None else sampled(G_series, starts, lengths, _G_POINTS),
             interpolated)
     accepted.sort(key=lambda piece: piece.start)
     merged = [accepted[0]]
@@ -1209,9 +1268,9 @@ def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
     starts = np.array([piece.start, middle])
     lengths = np.array([middle - piece.start, piece.end - middle])
     halves = _magnus_pieces(((piece.start, middle), (middle, piece.end)),
-                            _sampled(F_series, starts, lengths),
+                            sampled(F_series, starts, lengths),
                             None if G_series is None
-                            else _sampled(G_series, starts, lengths, _G_POINTS),
+                            else sampled(G_series, starts, lengths, _G_POINTS),
                             keep_samples=True)
     phi, phi_t, qd = cache.whole_step_of(halves[0], G_series)
     P_middle = phi @ P_start @ phi_t + qd
@@ -1277,8 +1336,8 @@ def cut_at(pieces: Sequence[Piece], times: np.ndarray, F_series: FSeries,
         return tuple(pieces)
     spans = np.array(parts)
     starts, lengths = spans[:, 0], spans[:, 1] - spans[:, 0]
-    samples = _sampled(F_series, starts, lengths)
-    g = None if G_series is None else _sampled(G_series, starts, lengths, _G_POINTS)
+    samples = sampled(F_series, starts, lengths)
+    g = None if G_series is None else sampled(G_series, starts, lengths, _G_POINTS)
     replaced: dict[int, list[Piece]] = {}
     for k, piece in zip(owner, _magnus_pieces(parts, samples, g, True)):
         replaced.setdefault(k, []).append(piece)

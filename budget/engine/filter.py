@@ -30,7 +30,9 @@ from budget.engine.covariance import (
     MAX_STEP,
     Propagation,
     check_covariance,
+    inner_step_maps,
     mission_pieces,
+    sampled,
     sandwich,
     turning_pieces,
 )
@@ -65,44 +67,103 @@ FACTOR_CUT = 1e-15
 correlation scaling) are dropped from its factor: rounding, not noise [-]."""
 
 
-TURNING_BATCH = 256
-"""Steps on turning pieces whose noises are computed together, ahead of their use [steps]:
-each has a noise of its own, so the batch bounds the memory they hold."""
+STEP_BATCH = 256
+"""Steps that depend on where they lie, computed together ahead of their use [steps]: each
+has matrices of its own, so the batch bounds the memory they hold."""
 
 
 class _Steps:
     """One step of a piece, cached by length: Phi, the total Qd and a factor L (n, J, r) of
-    the discrete noise of every unit input j, Qd_j = L_j L_j' (Qd = sum_j q_j Qd_j). On a
-    piece whose G varies along it (``turning_pieces``) a step's noise depends on where it
-    lies, not only on its length: such steps are taken by quadrature with G at every node,
-    TURNING_BATCH at a time in the order they are asked for (``prepare``)."""
+    the discrete noise of every unit input j, Qd_j = L_j L_j' (Qd = sum_j q_j Qd_j).
+
+    Two kinds of step depend on where they lie, not only on their length; they are computed
+    STEP_BATCH at a time in the order they are asked for (``prepare``): those on a piece whose
+    G varies along it (``turning_pieces``), taken by quadrature with G at every node, and
+    those strictly inside a piece whose F varies, mapped by ``inner_step_maps`` so that the
+    outputs and the fixes inside a piece are exact to first order in F's variation (a fix
+    inside a piece would otherwise restart that first-order error at every fix)."""
 
     def __init__(self, pieces, model):
         self.pieces = pieces
+        self.F_series = model.F_series
         self.inputs = np.flatnonzero(np.diag(model.Qc) > 0)
         self.G = model.G
         self.G_series = model.G_series if model.varies_G else None
         self.turning = frozenset(turning_pieces(pieces, self.G_series)
                                  if len(self.inputs) else ())
+        self.varies = frozenset(k for k, piece in enumerate(pieces) if piece.D.any())
         self.total = np.diag(model.Qc)[self.inputs]
         self.n = len(model.states)
         self.cache: dict = {}
         self.queue: list[tuple[int, float, float]] = []
         self.batch: dict = {}
 
+    def _inside(self, k: int, t: float, dt: float) -> bool:
+        """Whether the step of dt [s] from t [s] lies strictly inside piece k, whose F varies."""
+        if k not in self.varies:
+            return False
+        piece = self.pieces[k]
+        slack = 1e-9 * (piece.end - piece.start)
+        return t > piece.start + slack or t + dt < piece.end - slack
+
+    def _placed(self, k: int, t: float, dt: float) -> bool:
+        """Whether the step of dt [s] from t [s] on piece k depends on where it lies."""
+        return k in self.turning or self._inside(k, t, dt)
+
     def prepare(self, wanted: Sequence[tuple[int, float, float]]) -> None:
         """The steps (piece index, start [s], length [s]) that will be asked for, in order:
-        those on turning pieces are computed from them, a batch at a time."""
-        self.queue = [(k, t, dt) for k, t, dt in wanted if k in self.turning]
+        those that depend on where they lie are computed from them, a batch at a time."""
+        self.queue = [(k, t, dt) for k, t, dt in wanted if self._placed(k, t, dt)]
         self.queue.reverse()                                     # popped from the end
 
     def _next_batch(self) -> None:
-        """The next TURNING_BATCH steps on turning pieces: for each (piece, length) the
-        transitions from the quadrature nodes to the step's end (``node_transports``), and
-        for each step its responses r_ij = sqrt(w_i) expm(F u_i) (I + D) G(end - u_i) e_j,
-        G at every node from one call of the series; the responses are also the factors of
-        the unit inputs' noises."""
-        chunk = [self.queue.pop() for _ in range(min(TURNING_BATCH, len(self.queue)))]
+        """The next STEP_BATCH placed steps: each one's plain step (``_turning_steps`` or the
+        cache), then, inside a piece whose F varies, its ``inner_step_maps``."""
+        chunk = [self.queue.pop() for _ in range(min(STEP_BATCH, len(self.queue)))]
+        turning = [step for step in chunk if step[0] in self.turning]
+        plain = self._turning_steps(turning) if turning else {}
+        self.batch = {}
+        inner = []
+        for k, t, dt in chunk:
+            step = plain.get((k, t, dt)) or self._cached(k, dt)
+            if self._inside(k, t, dt):
+                inner.append(((k, t, dt), step))
+            else:
+                self.batch[self._key(k, dt, t)] = step
+        if not inner:
+            return
+        owners, which = np.unique([k for (k, _, _), _ in inner], return_inverse=True)
+        pieces = [self.pieces[k] for k in owners.tolist()]
+        starts = np.array([piece.start for piece in pieces])
+        lengths = np.array([piece.end - piece.start for piece in pieces])
+        samples = sampled(self.F_series, starts, lengths)                # once per piece
+        placed = np.array([(t, t + dt) for (_, t, dt), _ in inner])
+        fractions = np.clip((placed - starts[which, None]) / lengths[which, None], 0.0, 1.0)
+        before, after, lift = inner_step_maps(samples[which], lengths[which],
+                                              np.array([piece.D for piece in pieces])[which],
+                                              fractions[:, 0], fractions[:, 1])
+        phis = np.array([step[0] for _, step in inner])
+        phis = np.swapaxes(np.linalg.solve(np.swapaxes(before, 1, 2),
+                                           np.swapaxes(after @ phis, 1, 2)), 1, 2)
+        noises = lift @ np.array([step[2] for _, step in inner]) @ np.swapaxes(lift, 1, 2)
+        noises = 0.5 * (noises + np.swapaxes(noises, 1, 2))
+        factors: list = [None] * len(inner)
+        shapes: dict = {}
+        for index, (_, step) in enumerate(inner):
+            shapes.setdefault(step[3].shape, []).append(index)
+        for shape, chosen in shapes.items():
+            stack = np.array([inner[i][1][3].reshape(self.n, -1) for i in chosen])
+            for i, mapped in zip(chosen, (lift[chosen] @ stack).reshape(len(chosen), *shape)):
+                factors[i] = mapped
+        for ((k, t, dt), _), phi, noise, factor in zip(inner, phis, noises, factors):
+            self.batch[self._key(k, dt, t)] = (phi, np.ascontiguousarray(phi.T), noise, factor)
+
+    def _turning_steps(self, chunk: list[tuple[int, float, float]]) -> dict:
+        """The steps (k, t, dt) on turning pieces: for each (piece, length) the transitions
+        from the quadrature nodes to the step's end (``node_transports``), and for each step
+        its responses r_ij = sqrt(w_i) expm(F u_i) (I + D) G(end - u_i) e_j, G at every node
+        from one call of the series; the responses are also the factors of the unit inputs'
+        noises. Returns {(k, t, dt): (Phi, Phi', Qd, factor)}."""
         lengths: dict = {}
         for k, t, dt in chunk:
             lengths.setdefault((k, round(dt, 9)), []).append((t, dt))
@@ -113,7 +174,7 @@ class _Steps:
             groups.append((k, steps, phi, transports, places))
         G = self.G_series(np.concatenate([group[4].ravel() for group in groups]))
         G = G[:, :, self.inputs]
-        self.batch, at = {}, 0
+        out, at = {}, 0
         for k, steps, phi, transports, places in groups:
             count, nodes = places.shape
             columns = ((np.eye(self.n) + self.pieces[k].D)
@@ -125,23 +186,29 @@ class _Steps:
             qd = np.swapaxes(flat, 1, 2) @ flat
             phi_t = np.ascontiguousarray(phi.T)
             for (t, dt), noise, response in zip(steps, qd, responses):
-                self.batch[self._key(k, dt, t)] = (phi, phi_t, 0.5 * (noise + noise.T),
-                                                   np.transpose(response, (1, 2, 0)))
+                out[(k, t, dt)] = (phi, phi_t, 0.5 * (noise + noise.T),
+                                   np.transpose(response, (1, 2, 0)))
+        return out
 
     def _key(self, k: int, dt: float, t: float) -> tuple:
-        if k in self.turning:
+        if self._placed(k, t, dt):
             return (k, round(t, 9), round(dt, 9))
         return (k, round(dt, 9))
 
     def __call__(self, k: int, dt: float, t: float):
         """The step of ``dt`` [s] on piece k from ``t`` [s]."""
+        if not self._placed(k, t, dt):
+            return self._cached(k, dt)
         key = self._key(k, dt, t)
-        if k in self.turning:
-            if key not in self.batch:
-                self._next_batch()
-            if key not in self.batch:
-                raise RuntimeError(f"the step at {t:g} s on a turning piece was not prepared")
-            return self.batch[key]
+        if key not in self.batch:
+            self._next_batch()
+        if key not in self.batch:
+            raise RuntimeError(f"the step at {t:g} s on piece {k} was not prepared")
+        return self.batch[key]
+
+    def _cached(self, k: int, dt: float):
+        """The step of ``dt`` [s] on piece k with the piece's constant noise, by length."""
+        key = (k, round(dt, 9))
         if key not in self.cache:
             piece = self.pieces[k]
             if len(self.inputs):                     # strapdown: G turns with the body
