@@ -27,8 +27,9 @@ def kalman_loop(gnss, times: np.ndarray, fixes: np.ndarray,
     n = len(model.states)
     R = np.diag(gnss.R)
 
-    def rhs(t, y):
-        at = np.array([t])
+    def rhs(t, y, start, end):
+        # F and G of the interval itself: at a segment boundary the later segment applies
+        at = np.array([min(max(t, start), end - 1e-9 * (end - start))])
         F, G = model.F_series(at)[0], model.G_series(at)[0]
         P = y.reshape(n, n)
         return (F @ P + P @ F.T + G @ model.Qc @ G.T).ravel()
@@ -50,7 +51,7 @@ def kalman_loop(gnss, times: np.ndarray, fixes: np.ndarray,
             P = A @ P @ A.T + K @ R @ K.T
         if i + 1 < len(events):
             solution = solve_ivp(rhs, (t, events[i + 1]), P.ravel(), method="DOP853",
-                                 rtol=1e-10, atol=1e-30)
+                                 rtol=1e-10, atol=1e-30, args=(t, events[i + 1]))
             assert solution.status == 0
             P = solution.y[:, -1].reshape(n, n)
             P = 0.5 * (P + P.T)

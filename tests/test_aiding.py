@@ -22,6 +22,7 @@ from scipy.linalg import solve_discrete_are
 from scipy.stats import chi2
 
 from budget.engine.analysis import analyse, nominal_trajectory, propagate_aided, time_grids
+from budget.engine.covariance import covariance_references
 from budget.engine.filter import Trace, aided_propagate, fix_times
 from budget.model.aiding import gnss_measurements
 from budget.model.core import ALT, VU
@@ -273,3 +274,47 @@ def test_no_fix_at_all_reproduces_the_unaided_analysis():
     for row in free["budgets"][-1]["sources"]:
         assert rows[row["name"]]["north_var_m2"] == pytest.approx(row["north_var_m2"], rel=2e-4)
     assert all(rows[name]["north_var_m2"] == 0.0 for name in rows if name.startswith("gnss."))
+
+
+def test_filter_references_leap_only_where_the_covariance_changes_slowly(monkeypatch):
+    # The coarse run of the filter extrapolates a run of equal fix intervals once its
+    # covariance changes slowly; fix by fix to the end (DRIFT = 0) it must give nearly the
+    # same references: at the stretches' ends and around their middle fixes, before and
+    # after (they are scales to judge pieces by: a few per cent is close enough).
+    from budget.engine import filter_references as module
+
+    spec = make_spec([{"duration": "20 min", "speed": "60 m/s", "heading": "30 deg"}],
+                     duration="20 min", aiding={"rate": "1 Hz", "position": "1.5 m",
+                                                "velocity": "0.1 m/s"})
+    gnss = gnss_measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding)
+    model = gnss.model
+    fixes = fix_times(spec.aiding, spec.mission.duration)
+    bounds = np.array([[0.0, 100.0], [100.0, 700.0], [700.0, 1200.0]])
+    noise = model.G @ model.Qc @ model.G.T
+
+    updates = []
+    update = module._update
+
+    def counted(*args):
+        updates.append(1)
+        return update(*args)
+
+    monkeypatch.setattr(module, "_update", counted)
+
+    def run():
+        updates.clear()
+        references = module.filter_references(model.F_series, noise, model.P0, {}, fixes,
+                                              gnss.H_series, gnss.R)(bounds)
+        return references, len(updates)
+
+    skipped, few = run()
+    monkeypatch.setattr(module, "DRIFT", 0.0)
+    stepped, every = run()
+    assert every >= len(fixes) and few < 0.8 * every           # it did leap
+    sigmas = [np.sqrt(np.diagonal(r, axis1=-2, axis2=-1)) for r in (skipped, stepped)]
+    held = sigmas[1] > 0
+    assert np.abs(sigmas[0][held] / sigmas[1][held] - 1).max() < 0.05     # 0.017 here
+    # the fixes keep the position near the fix sigma, far below the unaided covariance's
+    unaided = covariance_references(model.F_series, noise, model.P0)(bounds)
+    east = model.states.index("dlon")
+    assert stepped[2, 1, east, east] < 1e-2 * unaided[2, 1, east, east]

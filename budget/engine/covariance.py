@@ -1292,11 +1292,13 @@ def mission_pieces(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndar
                    times: np.ndarray, source_times: np.ndarray,
                    breakpoints: Sequence[float] = (), jumps: Jumps = (),
                    tolerance: float = DEFAULT_TOLERANCE, max_piece: float = MAX_PIECE,
-                   G_series: FSeries | None = None, interpolated: bool = False
-                   ) -> tuple[Piece, ...]:
+                   G_series: FSeries | None = None, interpolated: bool = False,
+                   references: References | None = None) -> tuple[Piece, ...]:
     """The pieces ``propagate`` (and the aided filter) cuts [times[0], times[-1]] [s] into:
-    judged against a coarse propagation of P0 with the noise G Qc G' where the route starts;
-    cut at the ``breakpoints`` and the ``jumps`` (t [s], J) strictly inside. The aided filter
+    judged against the ``references`` (default: a coarse propagation of P0 with the noise
+    G Qc G' where the route starts, ``covariance_references``; the aided filter passes a
+    coarse run of itself, ``budget.engine.filter_references``); cut at the ``breakpoints``
+    and the ``jumps`` (t [s], J) strictly inside. The aided filter
     judges every output of ``times`` and ``source_times`` inside a piece too; ``propagate``
     (``interpolated``) interpolates those of ``times`` instead and cuts at every one of
     ``source_times``, so that each source is propagated from piece end to piece end."""
@@ -1305,14 +1307,15 @@ def mission_pieces(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndar
     jumps = tuple(sorted(((float(t), np.asarray(J, dtype=float)) for t, J in jumps
                           if times[0] < t < times[-1]), key=lambda jump: jump[0]))
     jump_times = [t for t, _ in jumps]
-    start_G = G if G_series is None else G_series(times[:1])[0]
-    noise = start_G @ Qc @ start_G.T
+    if references is None:
+        start_G = G if G_series is None else G_series(times[:1])[0]
+        references = covariance_references(F_series, start_G @ Qc @ start_G.T, P0, jumps)
     step = float(np.min(np.diff(times)))
     pieces = constant_pieces(F_series, float(times[0]), float(times[-1]),
                              (*breakpoints, *jump_times), tolerance, max_piece, short=step,
                              grid=(step, float(np.median(np.diff(source_times)))),
                              keep=jump_times, outputs=np.union1d(times, source_times),
-                             references=covariance_references(F_series, noise, P0, jumps),
+                             references=references,
                              G_series=G_series, interpolated=interpolated, Qc=Qc)
     return cut_at(pieces, source_times, F_series, G_series) if interpolated else pieces
 

@@ -36,6 +36,7 @@ from budget.engine.covariance import (
     sandwich,
     turning_pieces,
 )
+from budget.engine.filter_references import filter_references
 from budget.engine.piece_steps import node_transports
 from budget.model.aiding import GnssMeasurements
 from budget.progress import Advance
@@ -321,9 +322,13 @@ def aided_propagate(gnss: GnssMeasurements, fixes: np.ndarray, times: np.ndarray
     fixes = np.asarray(fixes, dtype=float)
     fixes = fixes[(fixes >= start) & (fixes < end)]
     jump_map = {float(t): np.asarray(J, dtype=float) for t, J in jumps if start < t < end}
+    G_series = model.G_series if model.varies_G else None
+    start_G = model.G if G_series is None else G_series(times[:1])[0]
+    references = filter_references(model.F_series, start_G @ model.Qc @ start_G.T, model.P0,
+                                   jump_map, fixes, gnss.H_series, gnss.R)
     pieces = mission_pieces(model.F_series, model.G, model.Qc, model.P0, times, source_times,
                             breakpoints, tuple(jump_map.items()), tolerance, max_piece,
-                            model.G_series if model.varies_G else None)
+                            G_series, references=references)
     source_qc = np.array([s.qc for s in model.sources]).reshape(len(model.sources), -1)
     cache = _Steps(pieces, model)
 
