@@ -12,7 +12,7 @@ outputs, and stops at every fix.
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from test_aided_turns import kalman_loop
 from test_propagation_property import GENERATED_STRAPDOWN, PLATFORM_KINDS, SENSORS, missions
@@ -72,8 +72,21 @@ SETTINGS = settings(max_examples=5, deadline=None, derandomize=True,
                                            HealthCheck.function_scoped_fixture])
 
 
+TURN_AFTER_SPEED_STEP = (
+    'title = "generated"\n[mission]\nduration = "120 s"\noutput_step = "0.3 s"\n'
+    'start = { latitude = "71.0331 deg", longitude = "20 deg", altitude = "12 km" }\n'
+    '[[mission.segments]]\nduration = "46 s"\nspeed = "13.960 m/s"\nheading = "0 deg"\n'
+    '[[mission.segments]]\nduration = "9 s"\nspeed = "44.738 m/s"\nheading = "0 deg"\n'
+    'turn_rate = "-1.8592 deg/s"\n'
+    '[[mission.segments]]\nduration = "65 s"\nspeed = "54.493 m/s"\n'
+    'heading = "188.924 deg"\nturn_rate = "1.0000 deg/s"\n' + GENERATED_STRAPDOWN
+    + '[aiding]\nrate = "0.7 Hz"\nposition = "1.100 m"\n')
+"""A generated example judged against the unaided covariance once: 1.8e-4 off."""
+
+
 @SETTINGS
 @given(text=aided(GENERATED_STRAPDOWN, (5.0, 60.0), (*PLATFORM_KINDS, "orbit", "hover")))
+@example(text=TURN_AFTER_SPEED_STEP)
 def test_every_aided_strapdown_sigma_follows_a_kalman_loop(tmp_path, text):
     error = aided_error(tmp_path, text)
     assert error < 1e-4, f"{error:.2e}"

@@ -89,7 +89,7 @@ def test_outputs_and_fixes_inside_pieces_follow_a_kalman_loop(tmp_path):
     # time inside a piece once took the piece's constant F, wrong at first order in F's
     # variation, and each fix inside a piece restarted that error: 1.8e-4 off here (1.1e-3
     # on the shipped uav-selection-aided example). With the steps mapped by inner_step_maps
-    # and the residual judged over the piece's quarters: 1.9e-5, within the tolerance 1e-4.
+    # and the pieces judged by the residual against a coarse run of the filter: 2.7e-6.
     path = tmp_path / "inside.toml"
     path.write_text('title = "fixes inside pieces"\n[mission]\nduration = "100 s"\n'
                     'output_step = "0.3 s"\nstart = { latitude = "45 deg", longitude = "10 deg",'
@@ -116,3 +116,60 @@ def test_outputs_and_fixes_inside_pieces_follow_a_kalman_loop(tmp_path):
     reached = expected > 1e-9 * expected.max(axis=0, keepdims=True)
     error = np.abs(got[reached] / expected[reached] - 1).max()
     assert error < 1e-4, f"{error:.2e}"
+
+
+def _toy_step(variation: float, turning: bool, start: float, end: float):
+    """The filter's step from the fraction ``start`` to ``end`` of one 10 s piece of a toy
+    model, F(t) = variation (sin(0.05 t) B + (t / 10)² E), its noise input turning at
+    0.05 rad/s or not, against solve_ivp of Phi' = F Phi and Q' = F Q + Q F' + G Qc G' from
+    Q = 0: the largest errors of Phi and Qd, each relative to its largest entry."""
+    import types
+
+    from budget.engine.covariance import _G_POINTS, _magnus_pieces, sampled
+    from budget.engine.filter import _Steps
+
+    rng = np.random.default_rng(1)
+    n, h = 4, 10.0
+    B, E = rng.normal(size=(2, n, n))
+    G0, G1 = rng.normal(size=(2, n, 2))
+    Qc = np.diag([1.0, 0.5])
+
+    def F_series(at):
+        at = np.asarray(at, dtype=float)[:, None, None]
+        return variation * (np.sin(0.05 * at) * B + (at / h) ** 2 * E)
+
+    def G_series(at):
+        at = np.asarray(at, dtype=float)[:, None, None]
+        return np.cos(0.05 * at) * G0 + np.sin(0.05 * at) * G1 if turning else G0 + 0 * at
+
+    samples = sampled(F_series, np.array([0.0]), np.array([h]))
+    g = sampled(G_series, np.array([0.0]), np.array([h]), _G_POINTS) if turning else None
+    piece = _magnus_pieces([(0.0, h)], samples, g)[0]
+    model = types.SimpleNamespace(F_series=F_series, Qc=Qc, G=G0, G_series=G_series,
+                                  varies_G=turning, states=list(range(n)))
+    steps = _Steps((piece,), model)
+    t, dt = start * h, (end - start) * h
+    steps.prepare([(0, t, dt)])
+    phi, _, qd, _ = steps(0, dt, t)
+
+    def rhs(s, y):
+        F, G = F_series([s])[0], G_series([s])[0]
+        Phi, Q = y[:n * n].reshape(n, n), y[n * n:].reshape(n, n)
+        return np.r_[(F @ Phi).ravel(), (F @ Q + Q @ F.T + G @ Qc @ G.T).ravel()]
+
+    exact = solve_ivp(rhs, (t, t + dt), np.r_[np.eye(n).ravel(), np.zeros(n * n)],
+                      method="DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
+    Phi, Q = exact[:n * n].reshape(n, n), exact[n * n:].reshape(n, n)
+    return np.abs(phi - Phi).max() / np.abs(Phi).max(), np.abs(qd - Q).max() / np.abs(Q).max()
+
+
+def test_a_step_inside_a_piece_is_exact_to_first_order_in_the_variation_of_F():
+    # From 0.2 to 0.7 of the piece: halving F's variation must quarter the errors of the
+    # step's transition and noise (second order), whether the noise input turns (steps by
+    # quadrature, the noise mapped at every node) or not (the noise mapped once, K). A map
+    # left out, or a wrong K, leaves a first-order error that only halves.
+    for turning in (False, True):
+        coarse = _toy_step(0.01, turning, 0.2, 0.7)
+        fine = _toy_step(0.005, turning, 0.2, 0.7)
+        for name, big, small in zip(("Phi", "Qd"), coarse, fine):
+            assert big / small > 3.5, f"turning {turning}, {name}: {big:.2e} -> {small:.2e}"

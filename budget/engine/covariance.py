@@ -151,15 +151,27 @@ _MEAN = np.array([np.polynomial.polynomial.polyval(1.0, np.polynomial.polynomial
 """Weights (5,) giving the mean of F over a piece from its five samples."""
 
 
+def drift(samples: np.ndarray, lengths: np.ndarray, fractions: np.ndarray) -> np.ndarray:
+    """C(x) = the integral of F - mean(F) from each piece's start to the ``fractions`` x of
+    it (N, m) [-], from F at its five samples (N, 5, n, n) [1/s] and the lengths (N,) [s]
+    (the quartic through the samples): (N, m, n, n) [-]."""
+    count, n = len(samples), samples.shape[-1]
+    weights = np.polynomial.polynomial.polyval(fractions, _DRIFT)           # (5, N, m)
+    flat = samples.reshape(count, 5, n * n) * lengths[:, None, None]
+    return (np.moveaxis(weights, 0, -1) @ flat).reshape(count, -1, n, n)
+
+
 def inner_step_maps(samples: np.ndarray, lengths: np.ndarray, D: np.ndarray,
                     start: np.ndarray, end: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The maps that make a step inside a piece exact to first order in F's variation.
+    """The maps that remove the first-order error of a step inside a piece.
 
     A piece takes F as its constant Magnus value; the transition from its start to a time
     inside it is then wrong by the integral of F - mean(F) up to there, C(x) (to first
     order), the noise taken in by the mean of C over the step instead. With x = (I + C) y,
-    y follows the piece's constant F exactly to that order, so the step from the fraction
+    y follows the piece's constant F up to the terms [mean(F), C] + (F - mean(F)) C, which
+    are of second order where h F is small too (``piece_errors`` judges them as the inner
+    error: where h F is not small they are of first order), so the step from the fraction
     x1 to x2 of the piece is Phi' = (I + C(x2)) Phi (I + C(x1))^-1 and its noise
     Qd' = K Qd K' with K = I + C(x2) - mean_step(C) - D (the piece's noise lift D already
     in Qd); such steps chain to the piece's own transition, C vanishing at both ends.
@@ -170,11 +182,11 @@ def inner_step_maps(samples: np.ndarray, lengths: np.ndarray, D: np.ndarray,
     """
     poly = np.polynomial.polynomial.polyval
     count, n = len(samples), samples.shape[-1]
+    C1, C2 = np.moveaxis(drift(samples, lengths, np.stack([start, end], axis=1)), 1, 0)
     width = np.where(end > start, end - start, 1.0)
-    weights = np.stack([poly(start, _DRIFT), poly(end, _DRIFT),
-                        (poly(end, _DRIFT_AREA) - poly(start, _DRIFT_AREA)) / width], axis=1)
-    flat = samples.reshape(count, 5, n * n) * lengths[:, None, None]
-    C1, C2, mean = np.swapaxes(weights.T @ flat, 0, 1).reshape(3, count, n, n)
+    weights = (poly(end, _DRIFT_AREA) - poly(start, _DRIFT_AREA)) / width           # (5, N)
+    mean = (weights.T[:, None, :] @ (samples.reshape(count, 5, n * n)
+                                     * lengths[:, None, None])).reshape(count, n, n)
     eye = np.eye(n)
     return eye + C1, eye + C2, eye + C2 - mean - D
 
@@ -375,15 +387,17 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     - end: one fourth-order Magnus step over the piece against two over its halves, on the
       transition matrix: an estimate of the error at the piece's end, of order h^5;
     - inner: the error of a step from the piece's start to a quarter point once mapped by
-      ``inner_step_maps`` (exact to first order in F's variation), the largest over the
+      ``inner_step_maps`` (its first-order error removed), the largest over the
       three: the integral of what those maps leave out, [h mean(F), C] + h (F - mean(F)) C
       less the Magnus term h (F_piece - mean(F)), with C the integral of F - mean(F) (the
       generator of the mapped state to second order; zeros without ``with_inner``).
 
       It is at least the sum of the measures of that integral over the four quarters: a
       fix of the aided filter inside a piece restarts the chain of inner steps, so their
-      errors no longer cancel at the piece's end; over the steps between fixes they add up
-      to at most that sum.
+      errors no longer cancel at the piece's end; that sum estimates what they add up to
+      (on toy pieces 2 to 4 times the error of a step from the start, and within about
+      1.5 times the sum over many short steps, whose residual changes sign inside a
+      quarter).
     """
     from scipy.linalg import expm
 
@@ -1293,12 +1307,14 @@ def mission_pieces(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndar
                    breakpoints: Sequence[float] = (), jumps: Jumps = (),
                    tolerance: float = DEFAULT_TOLERANCE, max_piece: float = MAX_PIECE,
                    G_series: FSeries | None = None, interpolated: bool = False,
-                   references: References | None = None) -> tuple[Piece, ...]:
+                   references: References | None = None, restarts: Sequence[float] = ()
+                   ) -> tuple[Piece, ...]:
     """The pieces ``propagate`` (and the aided filter) cuts [times[0], times[-1]] [s] into:
     judged against the ``references`` (default: a coarse propagation of P0 with the noise
     G Qc G' where the route starts, ``covariance_references``; the aided filter passes a
-    coarse run of itself, ``budget.engine.filter_references``); cut at the ``breakpoints``
-    and the ``jumps`` (t [s], J) strictly inside. The aided filter
+    coarse run of itself, ``budget.engine.filter_references``, and its fix times as
+    ``restarts`` [s], judged like outputs); cut at the ``breakpoints`` and the ``jumps``
+    (t [s], J) strictly inside. The aided filter
     judges every output of ``times`` and ``source_times`` inside a piece too; ``propagate``
     (``interpolated``) interpolates those of ``times`` instead and cuts at every one of
     ``source_times``, so that each source is propagated from piece end to piece end."""
@@ -1314,7 +1330,8 @@ def mission_pieces(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndar
     pieces = constant_pieces(F_series, float(times[0]), float(times[-1]),
                              (*breakpoints, *jump_times), tolerance, max_piece, short=step,
                              grid=(step, float(np.median(np.diff(source_times)))),
-                             keep=jump_times, outputs=np.union1d(times, source_times),
+                             keep=jump_times,
+                             outputs=np.union1d(np.union1d(times, source_times), restarts),
                              references=references,
                              G_series=G_series, interpolated=interpolated, Qc=Qc)
     return cut_at(pieces, source_times, F_series, G_series) if interpolated else pieces

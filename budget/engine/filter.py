@@ -30,6 +30,7 @@ from budget.engine.covariance import (
     MAX_STEP,
     Propagation,
     check_covariance,
+    drift,
     inner_step_maps,
     mission_pieces,
     sampled,
@@ -81,7 +82,7 @@ class _Steps:
     STEP_BATCH at a time in the order they are asked for (``prepare``): those on a piece whose
     G varies along it (``turning_pieces``), taken by quadrature with G at every node, and
     those strictly inside a piece whose F varies, mapped by ``inner_step_maps`` so that the
-    outputs and the fixes inside a piece are exact to first order in F's variation (a fix
+    outputs and the fixes inside a piece lose the error of first order in F's variation (a fix
     inside a piece would otherwise restart that first-order error at every fix)."""
 
     def __init__(self, pieces, model):
@@ -119,52 +120,62 @@ class _Steps:
 
     def _next_batch(self) -> None:
         """The next STEP_BATCH placed steps: each one's plain step (``_turning_steps`` or the
-        cache), then, inside a piece whose F varies, its ``inner_step_maps``."""
+        cache), then, inside a piece whose F varies, its ``inner_step_maps`` (on a turning
+        piece the noise is mapped at each node of the quadrature instead)."""
         chunk = [self.queue.pop() for _ in range(min(STEP_BATCH, len(self.queue)))]
-        turning = [step for step in chunk if step[0] in self.turning]
-        plain = self._turning_steps(turning) if turning else {}
-        self.batch = {}
-        inner = []
-        for k, t, dt in chunk:
-            step = plain.get((k, t, dt)) or self._cached(k, dt)
-            if self._inside(k, t, dt):
-                inner.append(((k, t, dt), step))
-            else:
-                self.batch[self._key(k, dt, t)] = step
-        if not inner:
-            return
-        owners, which = np.unique([k for (k, _, _), _ in inner], return_inverse=True)
-        pieces = [self.pieces[k] for k in owners.tolist()]
+        inner = [step for step in chunk if self._inside(*step)]
+        owners = sorted({k for k, _, _ in inner})
+        pieces = [self.pieces[k] for k in owners]
         starts = np.array([piece.start for piece in pieces])
         lengths = np.array([piece.end - piece.start for piece in pieces])
-        samples = sampled(self.F_series, starts, lengths)                # once per piece
-        placed = np.array([(t, t + dt) for (_, t, dt), _ in inner])
-        fractions = np.clip((placed - starts[which, None]) / lengths[which, None], 0.0, 1.0)
-        before, after, lift = inner_step_maps(samples[which], lengths[which],
-                                              np.array([piece.D for piece in pieces])[which],
+        samples = dict(zip(owners, sampled(self.F_series, starts, lengths))) if owners else {}
+        turning = [step for step in chunk if step[0] in self.turning]
+        plain = self._turning_steps(turning, samples) if turning else {}
+        self.batch = {}
+        for k, t, dt in chunk:
+            if not self._inside(k, t, dt):
+                self.batch[self._key(k, dt, t)] = plain.get((k, t, dt)) or self._cached(k, dt)
+        if not inner:
+            return
+        steps = [plain.get(step) or self._cached(step[0], step[2]) for step in inner]
+        length = np.array([self.pieces[k].end - self.pieces[k].start for k, _, _ in inner])
+        fractions = np.clip(np.array([(t - self.pieces[k].start, t + dt - self.pieces[k].start)
+                                      for k, t, dt in inner]) / length[:, None], 0.0, 1.0)
+        before, after, lift = inner_step_maps(np.array([samples[k] for k, _, _ in inner]),
+                                              length,
+                                              np.array([self.pieces[k].D for k, _, _ in inner]),
                                               fractions[:, 0], fractions[:, 1])
-        phis = np.array([step[0] for _, step in inner])
+        phis = np.array([step[0] for step in steps])
         phis = np.swapaxes(np.linalg.solve(np.swapaxes(before, 1, 2),
                                            np.swapaxes(after @ phis, 1, 2)), 1, 2)
-        noises = lift @ np.array([step[2] for _, step in inner]) @ np.swapaxes(lift, 1, 2)
-        noises = 0.5 * (noises + np.swapaxes(noises, 1, 2))
-        factors: list = [None] * len(inner)
-        shapes: dict = {}
-        for index, (_, step) in enumerate(inner):
-            shapes.setdefault(step[3].shape, []).append(index)
-        for shape, chosen in shapes.items():
-            stack = np.array([inner[i][1][3].reshape(self.n, -1) for i in chosen])
-            for i, mapped in zip(chosen, (lift[chosen] @ stack).reshape(len(chosen), *shape)):
-                factors[i] = mapped
-        for ((k, t, dt), _), phi, noise, factor in zip(inner, phis, noises, factors):
+        mapped = [i for i, (k, _, _) in enumerate(inner) if k not in self.turning]
+        noises = [step[2] for step in steps]
+        factors = [step[3] for step in steps]
+        if mapped:
+            K = lift[mapped]
+            qd = K @ np.array([noises[i] for i in mapped]) @ np.swapaxes(K, 1, 2)
+            for i, noise in zip(mapped, 0.5 * (qd + np.swapaxes(qd, 1, 2))):
+                noises[i] = noise
+            shapes: dict = {}
+            for i in mapped:
+                shapes.setdefault(factors[i].shape, []).append(i)
+            for shape, chosen in shapes.items():
+                stack = np.array([factors[i].reshape(self.n, -1) for i in chosen])
+                for i, factor in zip(chosen, (lift[chosen] @ stack).reshape(len(chosen), *shape)):
+                    factors[i] = factor
+        for (k, t, dt), phi, noise, factor in zip(inner, phis, noises, factors):
             self.batch[self._key(k, dt, t)] = (phi, np.ascontiguousarray(phi.T), noise, factor)
 
-    def _turning_steps(self, chunk: list[tuple[int, float, float]]) -> dict:
+    def _turning_steps(self, chunk: list[tuple[int, float, float]], samples: dict) -> dict:
         """The steps (k, t, dt) on turning pieces: for each (piece, length) the transitions
         from the quadrature nodes to the step's end (``node_transports``), and for each step
-        its responses r_ij = sqrt(w_i) expm(F u_i) (I + D) G(end - u_i) e_j, G at every node
-        from one call of the series; the responses are also the factors of the unit inputs'
-        noises. Returns {(k, t, dt): (Phi, Phi', Qd, factor)}."""
+        its responses r_ij = sqrt(w_i) expm(F u_i) L_i G(end - u_i) e_j, G at every node from
+        one call of the series, with the lift L_i = I + D; for a step inside a piece whose F
+        varies (its five ``samples`` given), (I + C(end)) expm(F u_i) (I + C(node))^-1 G e_j
+        instead (``drift``): the noise that enters at a node, taken into the frame
+        x = (I + C) y in which the piece's constant F holds, and back at the step's end, as
+        ``inner_step_maps`` maps the state. The responses are also the factors of the unit
+        inputs' noises. Returns {(k, t, dt): (Phi, Phi', Qd, factor)}."""
         lengths: dict = {}
         for k, t, dt in chunk:
             lengths.setdefault((k, round(dt, 9)), []).append((t, dt))
@@ -176,12 +187,25 @@ class _Steps:
         G = self.G_series(np.concatenate([group[4].ravel() for group in groups]))
         G = G[:, :, self.inputs]
         out, at = {}, 0
+        eye = np.eye(self.n)
         for k, steps, phi, transports, places in groups:
             count, nodes = places.shape
-            columns = ((np.eye(self.n) + self.pieces[k].D)
-                       @ G[at:at + count * nodes].reshape(count, nodes, self.n, -1))
+            piece = self.pieces[k]
+            lift = np.broadcast_to(eye + piece.D, (count, nodes, self.n, self.n))
+            inside = [i for i, (t, dt) in enumerate(steps) if self._inside(k, t, dt)]
+            if inside:
+                lift = lift.copy()
+                h = piece.end - piece.start
+                ends = np.array([steps[i][0] + steps[i][1] for i in inside])
+                at_places = np.concatenate([places[inside], ends[:, None]], axis=1)
+                C = drift(np.repeat(samples[k][None], len(inside), axis=0),
+                          np.full(len(inside), h), (at_places - piece.start) / h)
+                lift[inside] = np.linalg.inv(eye + C[:, :-1])
+            columns = lift @ G[at:at + count * nodes].reshape(count, nodes, self.n, -1)
             at += count * nodes
             responses = transports[None] @ columns                    # (count, c, n, J)
+            if inside:
+                responses[inside] = (eye + C[:, -1:]) @ responses[inside]
             flat = np.moveaxis(responses * np.sqrt(self.total), 3, 1).reshape(
                 count, -1, self.n)                                      # (count, J c, n)
             qd = np.swapaxes(flat, 1, 2) @ flat
@@ -328,7 +352,7 @@ def aided_propagate(gnss: GnssMeasurements, fixes: np.ndarray, times: np.ndarray
                                    jump_map, fixes, gnss.H_series, gnss.R)
     pieces = mission_pieces(model.F_series, model.G, model.Qc, model.P0, times, source_times,
                             breakpoints, tuple(jump_map.items()), tolerance, max_piece,
-                            G_series, references=references)
+                            G_series, references=references, restarts=fixes)
     source_qc = np.array([s.qc for s in model.sources]).reshape(len(model.sources), -1)
     cache = _Steps(pieces, model)
 

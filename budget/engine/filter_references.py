@@ -12,6 +12,7 @@ is 1e-4. Here the coarse run has the fixes too.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
 from budget.engine.covariance import FSeries, References, van_loan
 
@@ -101,6 +102,8 @@ def _step(P: np.ndarray, F: np.ndarray, noise: np.ndarray, dt: float, cache: dic
 def _update(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
     """P after a fix with rows H (k, n) and variances R (k,): P - K S K', K = P H' S^-1."""
     PHt = P @ H.T
-    gain = np.linalg.solve(H @ PHt + np.diag(R), PHt.T).T
-    P = P - gain @ PHt.T
+    _, gain_t, info = lapack.dposv(H @ PHt + np.diag(R), PHt.T)       # S K' = H P, S SPD
+    if info:
+        raise ValueError("innovation covariance is not positive definite")
+    P = P - PHt @ gain_t
     return 0.5 * (P + P.T)
