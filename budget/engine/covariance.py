@@ -145,7 +145,7 @@ _RESIDUAL_NODES = np.concatenate([quarter + 0.25 * _GAUSS
 inner step is integrated over them, quarter by quarter."""
 
 _TO_RESIDUAL = _lagrange(_RESIDUAL_NODES)
-_DRIFT_AT_RESIDUAL = np.polynomial.polynomial.polyval(_RESIDUAL_NODES, _DRIFT).T   # (6, 5)
+_DRIFT_AT_RESIDUAL = np.polynomial.polynomial.polyval(_RESIDUAL_NODES, _DRIFT).T   # (8, 5)
 _MEAN = np.array([np.polynomial.polynomial.polyval(1.0, np.polynomial.polynomial.polyint(
     np.polynomial.polynomial.polyfit(_SAMPLES, np.eye(5)[i], 4))) for i in range(5)])
 """Weights (5,) giving the mean of F over a piece from its five samples."""

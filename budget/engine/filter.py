@@ -191,18 +191,17 @@ class _Steps:
         for k, steps, phi, transports, places in groups:
             count, nodes = places.shape
             piece = self.pieces[k]
-            lift = np.broadcast_to(eye + piece.D, (count, nodes, self.n, self.n))
+            inputs = G[at:at + count * nodes].reshape(count, nodes, self.n, -1)
+            at += count * nodes
+            columns = (eye + piece.D) @ inputs
             inside = [i for i, (t, dt) in enumerate(steps) if self._inside(k, t, dt)]
             if inside:
-                lift = lift.copy()
                 h = piece.end - piece.start
                 ends = np.array([steps[i][0] + steps[i][1] for i in inside])
                 at_places = np.concatenate([places[inside], ends[:, None]], axis=1)
                 C = drift(np.repeat(samples[k][None], len(inside), axis=0),
                           np.full(len(inside), h), (at_places - piece.start) / h)
-                lift[inside] = np.linalg.inv(eye + C[:, :-1])
-            columns = lift @ G[at:at + count * nodes].reshape(count, nodes, self.n, -1)
-            at += count * nodes
+                columns[inside] = np.linalg.solve(eye + C[:, :-1], inputs[inside])
             responses = transports[None] @ columns                    # (count, c, n, J)
             if inside:
                 responses[inside] = (eye + C[:, -1:]) @ responses[inside]
