@@ -259,6 +259,6 @@ def test_steps_inside_a_piece_are_exact_to_first_order_in_the_variation_of_F():
         plain_error = np.abs(plain - exact).max()
         assert plain_error > 1e-3
         assert np.abs(mapped - exact).max() < plain_error / 30      # 90x to 220x here
-    _, at_end, lift = inner_step_maps(samples, np.array([h]), piece.D[None],
+    _, at_end, _ = inner_step_maps(samples, np.array([h]), piece.D[None],
                                       np.array([0.0]), np.array([1.0]))
     np.testing.assert_allclose(at_end[0], np.eye(4), atol=1e-12)

@@ -123,21 +123,25 @@ _TO_HALVES = _lagrange(np.concatenate([0.5 * _GAUSS, 0.5 + 0.5 * _GAUSS]))
 MAGNUS = np.sqrt(3.0) / 12.0
 
 
-def _drift_polynomials() -> tuple[np.ndarray, np.ndarray]:
+def _drift_polynomials() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Coefficients (lowest first, (7, 5)) of W_i(x) = int_0^x l_i - x int_0^1 l_i and of its
     antiderivative, for the Lagrange basis l_i of the five samples: C(x) = h sum_i W_i(x) F_i
-    is the integral of F - mean(F) from a piece's start to the fraction x of it."""
+    is the integral of F - mean(F) from a piece's start to the fraction x of it; and the
+    int_0^1 l_i (5,), mean(F) = sum_i F_i int_0^1 l_i."""
     basis = [np.polynomial.polynomial.polyfit(_SAMPLES, np.eye(5)[i], 4) for i in range(5)]
-    drift = np.zeros((7, 5))
+    drift, means = np.zeros((7, 5)), np.zeros(5)
     for i, coefficients in enumerate(basis):
         integral = np.polynomial.polynomial.polyint(coefficients)
-        integral[1] -= np.polynomial.polynomial.polyval(1.0, integral)
+        means[i] = np.polynomial.polynomial.polyval(1.0, integral)
+        integral[1] -= means[i]
         drift[:len(integral), i] = integral
     area = np.array([np.polynomial.polynomial.polyint(drift[:6, i]) for i in range(5)]).T
-    return drift, area
+    return drift, area, means
 
 
-_DRIFT, _DRIFT_AREA = _drift_polynomials()
+_DRIFT, _DRIFT_AREA, _MEAN = _drift_polynomials()
+"""W_i, its antiderivative, and the weights (5,) giving the mean of F over a piece from its
+five samples."""
 
 _RESIDUAL_NODES = np.concatenate([quarter + 0.25 * _GAUSS
                                   for quarter in (0.0, 0.25, 0.5, 0.75)])
@@ -146,9 +150,6 @@ inner step is integrated over them, quarter by quarter."""
 
 _TO_RESIDUAL = _lagrange(_RESIDUAL_NODES)
 _DRIFT_AT_RESIDUAL = np.polynomial.polynomial.polyval(_RESIDUAL_NODES, _DRIFT).T   # (8, 5)
-_MEAN = np.array([np.polynomial.polynomial.polyval(1.0, np.polynomial.polynomial.polyint(
-    np.polynomial.polynomial.polyfit(_SAMPLES, np.eye(5)[i], 4))) for i in range(5)])
-"""Weights (5,) giving the mean of F over a piece from its five samples."""
 
 
 def drift(samples: np.ndarray, lengths: np.ndarray, fractions: np.ndarray) -> np.ndarray:
@@ -695,15 +696,24 @@ def covariance_references(F_series: FSeries, noise: np.ndarray, P0: np.ndarray,
             if a in maps:
                 P = maps[a] @ P @ maps[a].T
             out[k, 0] = P
-            key = (F.tobytes(), round(b - a, 9))
-            if key not in cache:
-                cache[key] = van_loan(F, noise, b - a)
-            phi, qd = cache[key]
-            P = phi @ P @ phi.T + qd
-            P = 0.5 * (P + P.T)
+            P = coarse_step(P, F, noise, b - a, cache)
             out[k, 1] = P
         return out
     return references
+
+
+def coarse_step(P: np.ndarray, F: np.ndarray, noise: np.ndarray, dt: float, cache: dict
+                ) -> np.ndarray:
+    """P (n, n) after dt [s] with constant F [1/s] and noise (n, n) [state²/s], one Van Loan
+    step; steps of the same F and length are computed once, in ``cache``."""
+    if dt <= 0:
+        return P
+    key = (F.tobytes(), round(dt, 9))
+    if key not in cache:
+        cache[key] = van_loan(F, noise, dt)
+    phi, qd = cache[key]
+    P = phi @ P @ phi.T + qd
+    return 0.5 * (P + P.T)
 
 
 def _magnus_pieces(spans: Sequence[tuple[float, float]], samples: np.ndarray,

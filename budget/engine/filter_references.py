@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-from budget.engine.covariance import FSeries, References, van_loan
+from budget.engine.covariance import FSeries, References, coarse_step
 
 LEAP = 32
 """Most equally spaced fixes the coarse run extrapolates over at once [fixes]."""
@@ -36,6 +36,7 @@ def filter_references(F_series: FSeries, noise: np.ndarray, P0: np.ndarray, jump
     def references(bounds: np.ndarray) -> np.ndarray:
         P = np.array(P0, dtype=float)
         out = np.empty((len(bounds), 4, *P.shape))
+        cache: dict = {}
         middles = bounds.mean(axis=1)
         rows = H_series(middles)
         for k, ((a, b), F) in enumerate(zip(bounds.tolist(), F_series(middles))):
@@ -45,10 +46,11 @@ def filter_references(F_series: FSeries, noise: np.ndarray, P0: np.ndarray, jump
             chosen = fixes[(fixes >= a) & (fixes < b)]
             if not len(chosen):
                 out[k, 2:] = P
-                P = _step(P, F, noise, b - a, {})
+                P = coarse_step(P, F, noise, b - a, cache)
             else:
-                P = _through_fixes(P, F, noise, chosen, 0.5 * (a + b), rows[k], R, a, out[k])
-                P = _step(P, F, noise, b - chosen[-1], {})
+                P = _through_fixes(P, F, noise, chosen, 0.5 * (a + b), rows[k], R, a, out[k],
+                                   cache)
+                P = coarse_step(P, F, noise, b - chosen[-1], cache)
             out[k, 1] = P
         return out
     return references
@@ -56,13 +58,13 @@ def filter_references(F_series: FSeries, noise: np.ndarray, P0: np.ndarray, jump
 
 def _through_fixes(P: np.ndarray, F: np.ndarray, noise: np.ndarray, fixes: np.ndarray,
                    middle: float, H: np.ndarray, R: np.ndarray, start: float,
-                   out: np.ndarray) -> np.ndarray:
+                   out: np.ndarray, cache: dict) -> np.ndarray:
     """P just after the last of the ``fixes`` [s], from P at ``start`` [s]; stores P just
-    before and just after the fix nearest ``middle`` [s] in out[2], out[3]."""
-    cache: dict = {}
+    before and just after the fix nearest ``middle`` [s] in out[2], out[3]; the steps go
+    through ``coarse_step``'s ``cache``."""
     nearest = int(np.argmin(np.abs(fixes - middle)))
     gaps = np.diff(fixes)
-    P = _step(P, F, noise, fixes[0] - start, cache)
+    P = coarse_step(P, F, noise, fixes[0] - start, cache)
     i = 0
     while True:
         updated = _update(P, H, R)
@@ -70,7 +72,7 @@ def _through_fixes(P: np.ndarray, F: np.ndarray, noise: np.ndarray, fixes: np.nd
             out[2], out[3] = P, updated
         if i == len(fixes) - 1:
             return updated
-        following = _step(updated, F, noise, gaps[i], cache)
+        following = coarse_step(updated, F, noise, gaps[i], cache)
         uneven = np.flatnonzero(np.abs(gaps[i:] - gaps[i]) > 1e-9 * gaps[i])
         last = i + int(uneven[0]) if len(uneven) else len(fixes) - 1      # the run's last fix
         last = min(last, i + 1 + LEAP)
@@ -84,19 +86,6 @@ def _through_fixes(P: np.ndarray, F: np.ndarray, noise: np.ndarray, fixes: np.nd
             P, i = following + (last - i - 1) * change, last
         else:
             P, i = following, i + 1
-
-
-def _step(P: np.ndarray, F: np.ndarray, noise: np.ndarray, dt: float, cache: dict
-          ) -> np.ndarray:
-    """P after dt [s] with constant F and noise (steps of the same length computed once)."""
-    if dt <= 0:
-        return P
-    key = round(dt, 9)
-    if key not in cache:
-        cache[key] = van_loan(F, noise, dt)
-    phi, qd = cache[key]
-    P = phi @ P @ phi.T + qd
-    return 0.5 * (P + P.T)
 
 
 def _update(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
