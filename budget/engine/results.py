@@ -113,12 +113,51 @@ def _plain(value):
 
 def _plain_floats(values: np.ndarray) -> list:
     """A float array as (nested) lists of floats at SIGNIFICANT digits, None where not finite:
-    the same numbers as ``_plain`` of each element, without its per-element dispatch (a 4 h
-    mission on a 1 s grid has 200 000 of them)."""
-    if values.ndim > 1:
-        return [_plain_floats(row) for row in values]
-    return [float(f"{v:.{SIGNIFICANT}g}") if math.isfinite(v) else None
-            for v in values.tolist()]
+    the same numbers as ``_plain`` of each element (a 4 h mission on a 1 s grid has 300 000
+    of them), rounded at once by ``rounded``."""
+    values = rounded(values)
+    finite = np.isfinite(values)
+    if finite.all():
+        return values.tolist()
+    return np.where(finite, values, None).tolist()
+
+
+_POWERS = np.array([float(10**k) for k in range(23)])
+"""10^0 .. 10^22, each exact in binary64 (5^22 < 2^53)."""
+
+TIE_MARGIN = 1e-3
+"""How close to a half the scaled value's fraction may come before the element is rounded
+one by one [-]: the scaling's rounding moves it by about 1e-4 at 12 digits."""
+
+
+def rounded(values: np.ndarray) -> np.ndarray:
+    """Each element as float(f"{v:.{SIGNIFICANT}g}"), bit for bit, without formatting it: v
+    scaled by a power of ten to SIGNIFICANT digits before the point, rounded to an integer
+    m, and m divided by (or multiplied by) the same power, which is exact in binary64 up
+    to 10^22, so the quotient is the double nearest to the decimal m 10^-k, as the parsed
+    string is. The elements where that does not hold (a power beyond 10^22, a scaled value
+    whose fraction is within TIE_MARGIN of a half, where the scaling's own rounding could
+    decide the digit, or a logarithm that missed the decade) are formatted one by one. Zeros
+    and values that are not finite are kept as they are."""
+    values = np.array(values, dtype=float)
+    flat = values.reshape(-1)
+    chosen = np.flatnonzero(np.isfinite(flat) & (flat != 0.0))
+    v = flat[chosen]
+    k = (SIGNIFICANT - 1) - np.floor(np.log10(np.abs(v))).astype(int)
+    exact = np.abs(k) < len(_POWERS)
+    power = _POWERS[np.clip(np.abs(k), 0, len(_POWERS) - 1)]
+    up = k >= 0
+    with np.errstate(over="ignore", under="ignore"):
+        scaled = np.where(up, v * power, v / power)
+    size = np.abs(scaled)
+    fraction = size - np.floor(size)
+    plain = (exact & (size >= 10.0 ** (SIGNIFICANT - 1)) & (size < 10.0**SIGNIFICANT)
+             & (np.abs(fraction - 0.5) > TIE_MARGIN))
+    whole = np.rint(scaled)
+    flat[chosen] = np.where(plain, np.where(up, whole / power, whole * power), v)
+    for i in chosen[~plain].tolist():
+        flat[i] = float(f"{flat[i]:.{SIGNIFICANT}g}")
+    return values
 
 
 def json_bytes(content: Mapping) -> bytes:
