@@ -66,6 +66,28 @@ def test_analysis_commands_load_no_drawing_pdf_or_control(tmp_path, argv):
     assert not [m for m in DRAWING + CONTROL if m in modules]
 
 
+FLIGHT = MINUTE.replace("[imu.gyro]", """[[mission.segments]]
+duration = "40 s"
+speed = "200 m/s"
+heading = "30 deg"
+[[mission.segments]]
+duration = "20 s"
+speed = "200 m/s"
+heading = "30 deg"
+turn_rate = "3 deg/s"
+[imu.gyro]""")
+
+
+def test_a_flight_loads_no_ode_integrator(tmp_path):
+    """The nominal trajectory of straight legs and turns is integrated by collocation, so
+    `budget run` of a flight loads neither scipy.integrate nor scipy.optimize, which it
+    imports (0.13 s of a 1 s command): they are for legs into the polar band."""
+    (tmp_path / "flight.toml").write_text(FLIGHT)
+    code, modules = loaded(tmp_path, "run", "flight.toml")
+    assert code == 0 and "budget.physics.trajectory" in modules
+    assert not {"scipy.integrate", "scipy.optimize"} & modules
+
+
 def test_help_loads_no_numpy(tmp_path):
     code, modules = loaded(tmp_path, "--help")
     assert code == 0

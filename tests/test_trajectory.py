@@ -108,9 +108,11 @@ def test_segment_boundaries_and_constant_stretches():
               acceleration=-0.5)], 84.0, 10.0),
     ([Segment(270.0, 230.0, 45 * DEG), Segment(30.0, 230.0, 45 * DEG, turn_rate=3 * DEG),
       Segment(500.0, 80.0, 135 * DEG, acceleration=0.2)], -70.0, 1.0),
+    ([Segment(10800.0, 230.0, 225 * DEG, climb_rate=2.0)], 55.0, 1.0),
+    ([Segment(86400.0, 12.0, 20 * DEG), Segment(3600.0, 280.0, 5 * DEG)], 60.0, 60.0),
 ])
 def test_turning_legs_follow_eq_2_integrated_independently(segments, latitude, step):
-    """Turns (and short straight legs) are integrated by collocation: at every node the
+    """Turns and straight legs of any length are integrated by collocation: at every node the
     position agrees with eq. (2) integrated at rtol 1e-13 by solve_ivp, leg by leg from the
     leg's own start (within 2e-12 rad, about 1e-5 m)."""
     from scipy.integrate import solve_ivp

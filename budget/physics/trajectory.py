@@ -7,8 +7,8 @@ the geodetic trihedron is ``(s sin psi, s cos psi, climb_rate)``; latitude and l
 block 2 (eq. 2) on the ellipsoid (a constant heading is a rhumb line); the specific force is
 block 1 (eq. 1) solved for the accelerometer readings. Altitude, velocity and specific force are
 analytic in time; latitude and longitude are integrated on a grid that contains every segment
-boundary (by four-point Gauss collocation in turns and on short legs, all nodes of a leg at
-once; by an adaptive integrator on long straight legs, which it crosses in long steps) and are
+boundary (by four-point Gauss collocation, all nodes of a leg at once; by an adaptive
+integrator only where a leg reaches the polar band or the collocation does not settle) and are
 interpolated between nodes by cubic Hermite polynomials with the exact slopes
 of eq. (2), so ``Trajectory.at`` is accurate between nodes too.
 
@@ -22,7 +22,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from budget.physics.earth import WGS84, Earth, radii
 from budget.physics.navigation import position_rate, specific_force
@@ -253,6 +252,8 @@ def _integrate_position(shell: Trajectory, start: StartPoint, step: float):
         if collocated is not None:
             values = collocated
         elif t1 > t0:
+            from scipy.integrate import solve_ivp  # rare: a leg into the polar band
+
             solution = solve_ivp(rhs, (t0, t1), position, method="DOP853", t_eval=nodes,
                                  rtol=1e-12, atol=1e-15, events=_at_pole)
             if solution.status < 0:
@@ -281,10 +282,6 @@ TURN_PER_PART = 0.5
 """Most heading turned over one collocation interval [rad]: the interval's relative error is
 then about 2e-12 (four-point Gauss integrates a sinusoid turning by x over the interval with
 a relative error of about x^8 (4!)^4 / (9 (8!)^3) = 5.6e-10 x^8)."""
-
-STRAIGHT_NODES = 1000
-"""Most nodes of a straight leg integrated by collocation [-]: on longer ones the adaptive
-integrator, whose steps there are long, is cheaper."""
 
 COLLOCATION_CHANGE = 1e-15
 """Largest change of latitude [rad] between two fixed-point sweeps at which they stop."""
@@ -318,16 +315,13 @@ def _collocated(nodes: np.ndarray, position: np.ndarray, leg: np.ndarray, t0: fl
     the latitude only through the radius of curvature, so fixed-point sweeps over the whole
     leg at once converge in a few (each gains a factor of about the leg's duration times
     1e-7/s); the longitude then follows by quadrature. None where the leg reaches
-    POLE_STOP or the sweeps do not settle, and on a straight leg of more than STRAIGHT_NODES
-    nodes: the adaptive integrator takes it. A leg
-    without motion keeps its position."""
+    POLE_STOP or the sweeps do not settle: the adaptive integrator takes it. A leg without
+    motion keeps its position."""
     if len(nodes) < 2:
         return None
     speed0, heading0, climb, turn, accel = (float(x) for x in leg)
     if speed0 == 0.0 and accel == 0.0:
         return np.tile(np.asarray(position, dtype=float), (len(nodes), 1))
-    if turn == 0.0 and len(nodes) > STRAIGHT_NODES:
-        return None
     gaps = np.diff(nodes)
     parts = np.maximum(1, np.ceil(abs(turn) * gaps / TURN_PER_PART)).astype(int)
     lengths = np.repeat(gaps / parts, parts)                                    # (E,)
