@@ -50,7 +50,7 @@ def test_degenerate_ellipse_is_the_one_dimensional_normal():
 
 
 @pytest.mark.parametrize("ratio", [0.003, 0.04, 0.2, 0.37, 0.61, 0.83, 0.97])
-@pytest.mark.parametrize("probability", [0.5, 0.95])
+@pytest.mark.parametrize("probability", [0.5, 0.95, 0.999])
 def test_against_the_angular_integral(ratio, probability):
     reference = brentq(lambda c: theta_probability(c, 1.0, ratio) - probability, 0.1, 5.0,
                        xtol=1e-13)

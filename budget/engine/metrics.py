@@ -11,9 +11,10 @@ probability of falling within radius c is
 (phi the standard normal density), the same integral as (1/(2 pi sx sy)) int_0^{2pi}
 (1 - exp(-c² a/2))/a dtheta, a = cos²theta/sx² + sin²theta/sy², written so that s_minor = 0
 is regular (then P(c) = erf(c/(sqrt(2) s_major))). It is solved for P = 0.5 and 0.95 on
-Chebyshev nodes of the axis ratio s_minor/s_major in [0, 1], by bisection with fixed
-Gauss-Legendre quadrature, and the radius/s_major is interpolated by a Chebyshev series in the
-ratio: exact to about 1e-10 relative and cheap on any number of times.
+Chebyshev nodes of the axis ratio s_minor/s_major in [0, 1], by Newton's method on a fixed
+Gauss-Legendre quadrature (with its own derivative), and the radius/s_major is interpolated
+by a Chebyshev series in the ratio: exact to about 1e-10 relative and cheap on any number of
+times.
 """
 
 from __future__ import annotations
@@ -46,29 +47,68 @@ def probability_within(radius: np.ndarray, major: np.ndarray, minor: np.ndarray,
 
     rule : Gauss-Legendre nodes and weights on [-1, 1] (default QUADRATURE_NODES of them).
     """
+    return _within(radius, major, minor, rule)[0]
+
+
+def _within(radius: np.ndarray, major: np.ndarray, minor: np.ndarray,
+            rule: tuple[np.ndarray, np.ndarray] | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """``probability_within`` and its derivative in the radius [1/m], from the same
+    quadrature: d/dc of 2 c phi(c s) erf(c k) is 2 phi(c s) (erf(c k) (1 - c² s²)
+    + c k (2/sqrt(pi)) exp(-c² k²)), s = sin(u), k = cos(u) / (sqrt(2) ratio)."""
     x, w = rule or np.polynomial.legendre.leggauss(QUADRATURE_NODES)
     u = 0.25 * np.pi * (x + 1.0)
-    w = 0.25 * np.pi * w
-    c = (np.asarray(radius, dtype=float) / np.asarray(major, dtype=float))[..., None]
-    ratio = (np.asarray(minor, dtype=float) / np.asarray(major, dtype=float))[..., None]
+    w = 0.25 * np.pi * w * np.cos(u)
+    major = np.asarray(major, dtype=float)
+    c = (np.asarray(radius, dtype=float) / major)[..., None]
+    ratio = (np.asarray(minor, dtype=float) / major)[..., None]
     with np.errstate(divide="ignore"):
-        argument = np.where(ratio > 0, c * np.cos(u) / (np.sqrt(2.0) * ratio), np.inf)
-    density = np.exp(-0.5 * (c * np.sin(u)) ** 2) / np.sqrt(2.0 * np.pi)
-    return 2.0 * c[..., 0] * np.sum(w * density * erf(argument) * np.cos(u), axis=-1)
+        slope = np.where(ratio > 0, np.cos(u) / (np.sqrt(2.0) * ratio), np.inf)
+    with np.errstate(invalid="ignore"):
+        argument = np.where(ratio > 0, c * slope, np.inf)
+        edge = np.where(ratio > 0, argument * np.exp(-argument**2), 0.0)
+    sine = np.sin(u)
+    density = np.exp(-0.5 * (c * sine) ** 2) / np.sqrt(2.0 * np.pi)
+    inside = erf(argument)
+    probability = 2.0 * c[..., 0] * np.sum(w * density * inside, axis=-1)
+    derivative = 2.0 * np.sum(w * density * (inside * (1.0 - (c * sine) ** 2)
+                                             + (2.0 / np.sqrt(np.pi)) * edge), axis=-1)
+    return probability, derivative / major
+
+
+NEWTON_STEPS = 40
+"""Most Newton steps of ``_unit_radius`` (it takes about six) [-]."""
+
+EPS = float(np.finfo(float).eps)
 
 
 def _unit_radius(ratio: np.ndarray, probability: float) -> np.ndarray:
-    """Radius / s_major giving ``probability``, at axis ratios in [0, 1], by bisection."""
+    """Radius / s_major giving ``probability``, at axis ratios in [0, 1]: Newton's method on
+    the quadrature's P(c) with its own derivative, from the circular radius and kept inside
+    a bracket that every step narrows (a step that would leave it bisects instead), until
+    every radius moves by a few units in its last place at most, or its P is within a few
+    units of the last place of ``probability`` (in the tail P'(c) is small, and the rounding
+    of P moves the step by more)."""
     low = np.zeros(ratio.shape)
     high = np.full(ratio.shape, 5.0)  # holds up to P = 0.9999 (circular: 4.29)
     ones = np.ones_like(ratio)
     rule = np.polynomial.legendre.leggauss(QUADRATURE_NODES)
-    for _ in range(60):
-        middle = 0.5 * (low + high)
-        below = probability_within(middle, ones, ratio, rule) < probability
-        low = np.where(below, middle, low)
-        high = np.where(below, high, middle)
-    return 0.5 * (low + high)
+    radius = np.full(ratio.shape, np.sqrt(-2.0 * np.log1p(-probability)))
+    for _ in range(NEWTON_STEPS):
+        value, slope = _within(radius, ones, ratio, rule)
+        below = value < probability
+        low = np.where(below, radius, low)
+        high = np.where(below, high, radius)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = radius - (value - probability) / slope
+        following = np.where(np.isfinite(step) & (step >= low) & (step <= high), step,
+                             0.5 * (low + high))
+        settled = ((np.abs(following - radius) <= 8.0 * EPS * radius)
+                   | (np.abs(value - probability) <= 4.0 * EPS))
+        if np.all(settled):
+            return following
+        radius = following
+    raise ArithmeticError(f"the {probability:g} radius did not converge")
 
 
 @lru_cache(maxsize=16)
@@ -86,7 +126,10 @@ def quantile_radius(major: np.ndarray, minor: np.ndarray, probability: float) ->
     """Exact radius containing ``probability`` of an elliptical normal [m], vectorised.
 
     major, minor : principal sigmas [m], any shape; probability in (0, 1), e.g. 0.5 for CEP50.
-    All-zero covariances give 0.
+    All-zero covariances give 0. The series in the axis ratio holds the product's 0.5 and
+    0.95 (and 0.999) within 1e-6 of the angular integral, and far closer; at a low
+    probability it is less smooth near a zero ratio (at 0.2 and a ratio of 0.04 it is 2.2e-6
+    off).
     """
     major = np.asarray(major, dtype=float)
     minor = np.asarray(minor, dtype=float)
