@@ -58,6 +58,15 @@ def test_against_the_angular_integral(ratio, probability):
                                                                             rel=1e-6)
 
 
+def test_a_zero_or_subnormal_axis_ratio_gives_the_one_dimensional_radius():
+    # P = erf(c / sqrt(2)) with the minor axis gone: c = norm.ppf(0.75) for P = 0.5
+    for ratio in (0.0, 5e-324, 1e-309):
+        assert quantile_radius(1.0, ratio, 0.5) == pytest.approx(norm.ppf(0.75), rel=1e-7)
+    from budget.engine.metrics import _unit_radius
+    np.testing.assert_allclose(_unit_radius(np.array([0.0, 5e-324, 1e-309]), 0.5),
+                               norm.ppf(0.75), rtol=1e-12)
+
+
 def test_vectorised_over_time_and_rotation_invariant():
     rng = np.random.default_rng(3)
     major = rng.uniform(1, 100, 500)

@@ -61,3 +61,11 @@ def test_plain_floats_keeps_the_shape_and_writes_none_where_not_finite():
     assert _plain_floats(values) == [[float(f"{1.0 / 3.0:.{SIGNIFICANT}g}"), None],
                                      [None, float(f"{2.0e-7 / 3.0:.{SIGNIFICANT}g}")]]
     assert all(type(v) is float for v in _plain_floats(np.array([0.1, 2.0])))
+
+
+def test_arrays_in_any_memory_order_are_rounded_alike():
+    values = np.arange(1.0, 13.0).reshape(3, 4) / 7.0
+    expected = formatted(values.ravel()).reshape(3, 4)
+    for layout in (values, np.asfortranarray(values), values.T.copy().T, values[:, ::-1][:, ::-1]):
+        assert same_bits(rounded(layout), expected)
+    assert _plain_floats(values.T) == expected.T.tolist()

@@ -62,11 +62,11 @@ def _within(radius: np.ndarray, major: np.ndarray, minor: np.ndarray,
     major = np.asarray(major, dtype=float)
     c = (np.asarray(radius, dtype=float) / major)[..., None]
     ratio = (np.asarray(minor, dtype=float) / major)[..., None]
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):     # a ratio of 0 or a subnormal one
         slope = np.where(ratio > 0, np.cos(u) / (np.sqrt(2.0) * ratio), np.inf)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         argument = np.where(ratio > 0, c * slope, np.inf)
-        edge = np.where(ratio > 0, argument * np.exp(-argument**2), 0.0)
+        edge = np.where(np.isfinite(argument), argument * np.exp(-argument**2), 0.0)
     sine = np.sin(u)
     density = np.exp(-0.5 * (c * sine) ** 2) / np.sqrt(2.0 * np.pi)
     inside = erf(argument)

@@ -139,7 +139,7 @@ def rounded(values: np.ndarray) -> np.ndarray:
     whose fraction is within TIE_MARGIN of a half, where the scaling's own rounding could
     decide the digit, or a logarithm that missed the decade) are formatted one by one. Zeros
     and values that are not finite are kept as they are."""
-    values = np.array(values, dtype=float)
+    values = np.array(values, dtype=float, order="C")             # flat is a view of it
     flat = values.reshape(-1)
     chosen = np.flatnonzero(np.isfinite(flat) & (flat != 0.0))
     v = flat[chosen]
