@@ -138,6 +138,20 @@ def test_turning_legs_follow_eq_2_integrated_independently(segments, latitude, s
         position = [trajectory.latitude[inside][-1], trajectory.longitude[inside][-1]]
 
 
+def test_a_long_leg_due_east_follows_its_closed_form_without_rounding_drift():
+    """Due east at a constant altitude the longitude grows at v / (N cos B), a closed form.
+    Its collocation sums 49 000 intervals of increments: summed one after the other their
+    rounding grew with the square of the leg's length (2e-11 rad over 14 h at 85 N);
+    summed in blocks it stays near the last place of the longitude."""
+    flight = mission([Segment(49_000.0, 250.0, 90 * DEG)], 85.0)      # collocated: 49 001 nodes
+    trajectory = build_trajectory(flight, step=1.0)
+    prime = radii(flight.start.latitude, 0.0)[1]
+    exact = flight.start.longitude + 250.0 * trajectory.times / (prime * math.cos(
+        flight.start.latitude))
+    assert np.abs(trajectory.longitude - exact).max() < 1e-12
+    assert np.abs(trajectory.latitude - flight.start.latitude).max() < 1e-15
+
+
 def test_breakpoints_cut_turns_into_equal_parts_of_at_most_the_turn_given():
     segments = [Segment(100.0, 50.0, 0.0), Segment(480.0, 60.0, 0.0, turn_rate=3 * DEG),
                 Segment(45.0, 60.0, 0.0, turn_rate=-1 * DEG)]

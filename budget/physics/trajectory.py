@@ -8,7 +8,8 @@ block 2 (eq. 2) on the ellipsoid (a constant heading is a rhumb line); the speci
 block 1 (eq. 1) solved for the accelerometer readings. Altitude, velocity and specific force are
 analytic in time; latitude and longitude are integrated on a grid that contains every segment
 boundary (by four-point Gauss collocation, all nodes of a leg at once; by an adaptive
-integrator only where a leg reaches the polar band or the collocation does not settle) and are
+integrator on straight legs of more than STRAIGHT_NODES nodes, where a leg reaches the polar
+band or where the collocation does not settle) and are
 interpolated between nodes by cubic Hermite polynomials with the exact slopes
 of eq. (2), so ``Trajectory.at`` is accurate between nodes too.
 
@@ -283,6 +284,16 @@ TURN_PER_PART = 0.5
 then about 2e-12 (four-point Gauss integrates a sinusoid turning by x over the interval with
 a relative error of about x^8 (4!)^4 / (9 (8!)^3) = 5.6e-10 x^8)."""
 
+STRAIGHT_NODES = 50_000
+"""Most nodes of a straight leg integrated by collocation [-] (14 h on a 1 s grid): a longer
+one takes the adaptive integrator, which crosses it in long steps (72 h on a 1 s grid:
+18 ms against 335 ms and three times the memory), and imports it only then."""
+
+RUNNING_BLOCK = 512
+"""Terms per block of the running sums along a leg [-]: the sums are taken within blocks and
+the blocks' totals summed apart, so that the rounding grows with the number of blocks plus
+the block length, not with the number of terms (a 4 h leg has 57 600)."""
+
 COLLOCATION_CHANGE = 1e-15
 """Largest change of latitude [rad] between two fixed-point sweeps at which they stop."""
 
@@ -315,13 +326,15 @@ def _collocated(nodes: np.ndarray, position: np.ndarray, leg: np.ndarray, t0: fl
     the latitude only through the radius of curvature, so fixed-point sweeps over the whole
     leg at once converge in a few (each gains a factor of about the leg's duration times
     1e-7/s); the longitude then follows by quadrature. None where the leg reaches
-    POLE_STOP or the sweeps do not settle: the adaptive integrator takes it. A leg without
-    motion keeps its position."""
+    POLE_STOP or the sweeps do not settle, and on a straight leg of more than STRAIGHT_NODES
+    nodes: the adaptive integrator takes it. A leg without motion keeps its position."""
     if len(nodes) < 2:
         return None
     speed0, heading0, climb, turn, accel = (float(x) for x in leg)
     if speed0 == 0.0 and accel == 0.0:
         return np.tile(np.asarray(position, dtype=float), (len(nodes), 1))
+    if turn == 0.0 and len(nodes) > STRAIGHT_NODES:
+        return None
     gaps = np.diff(nodes)
     parts = np.maximum(1, np.ceil(abs(turn) * gaps / TURN_PER_PART)).astype(int)
     lengths = np.repeat(gaps / parts, parts)                                    # (E,)
@@ -335,7 +348,7 @@ def _collocated(nodes: np.ndarray, position: np.ndarray, leg: np.ndarray, t0: fl
 
     def along(rate: np.ndarray, start: float) -> tuple[np.ndarray, np.ndarray]:
         """The integral of ``rate`` (E, 4) from ``start``: at the edges and at the nodes."""
-        at_edges = start + np.concatenate([[0.0], np.cumsum((rate @ _WEIGHTS) * lengths)])
+        at_edges = start + _running_sum((rate @ _WEIGHTS) * lengths)
         return at_edges, at_edges[:-1, None] + (rate @ _INTEGRALS_TO_NODES.T) * lengths[:, None]
 
     latitude = np.full(tau.shape, float(position[0]))
@@ -354,6 +367,17 @@ def _collocated(nodes: np.ndarray, position: np.ndarray, leg: np.ndarray, t0: fl
     prime = radii(latitude, altitude, earth)[1]
     lon_edges, _ = along(east / (prime * np.cos(latitude)), position[1])
     return np.stack([lat_edges[at_node], lon_edges[at_node]], axis=-1)
+
+
+def _running_sum(terms: np.ndarray) -> np.ndarray:
+    """0 and the running sums of ``terms`` (E,) -> (E + 1,), summed in blocks of
+    RUNNING_BLOCK."""
+    count = len(terms)
+    padded = np.zeros(-(-count // RUNNING_BLOCK) * RUNNING_BLOCK)
+    padded[:count] = terms
+    within = np.cumsum(padded.reshape(-1, RUNNING_BLOCK), axis=1)
+    before = np.concatenate([[0.0], np.cumsum(within[:, -1])[:-1]])
+    return np.concatenate([[0.0], (before[:, None] + within).ravel()[:count]])
 
 
 def _at_pole(t: float, y: np.ndarray, *_) -> float:
