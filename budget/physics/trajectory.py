@@ -253,7 +253,7 @@ def _integrate_position(shell: Trajectory, start: StartPoint, step: float):
         if collocated is not None:
             values = collocated
         elif t1 > t0:
-            from scipy.integrate import solve_ivp  # rare: a leg into the polar band
+            from scipy.integrate import solve_ivp  # a long straight leg, the polar band
 
             solution = solve_ivp(rhs, (t0, t1), position, method="DOP853", t_eval=nodes,
                                  rtol=1e-12, atol=1e-15, events=_at_pole)
