@@ -1441,8 +1441,8 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
                    stack, source_P, weights,
                    jumps, whole, advance, rows)
     advance(1.0)
-    marched = P[~interpolated]
-    total = marched[:: max(1, len(marched) // 128)]
+    marched = np.flatnonzero(~interpolated)
+    total = P[marched[:: max(1, len(marched) // 128)]]          # a sample, not a copy of P
     peak = np.diag(np.diagonal(total, axis1=-2, axis2=-1).max(axis=0))
     check_covariance(total, scale=peak)
     sample = source_P[:: max(1, len(source_times) // 32)]
