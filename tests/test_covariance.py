@@ -262,3 +262,29 @@ def test_steps_inside_a_piece_are_exact_to_first_order_in_the_variation_of_F():
     _, at_end, _ = inner_step_maps(samples, np.array([h]), piece.D[None],
                                       np.array([0.0]), np.array([1.0]))
     np.testing.assert_allclose(at_end[0], np.eye(4), atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["transport-nav-grade.toml", "car-city-loop-level.toml",
+                                  "delivery-drone-strapdown.toml"])
+def test_the_block_of_the_output_states_is_that_of_the_whole_propagation(name):
+    """``output_states`` keeps at the outputs only the block of P that the outputs read; it
+    must be that block of the whole propagation, through runs of equal steps, interpolated
+    pieces, turns and velocity steps alike (a platform cruise with a turn, a strapdown car's
+    city loop with its stops, a strapdown drone)."""
+    from pathlib import Path
+
+    from budget.engine.analysis import build_model, nominal_trajectory, propagate_model, time_grids
+    from budget.spec.loader import load_spec
+
+    spec = load_spec(str(Path(__file__).parents[1] / "specs" / name))
+    model = build_model(spec, nominal_trajectory(spec))
+    times, share_times, _ = time_grids(spec)
+    whole = propagate_model(model, times, share_times)
+    read = np.array([0, 2, 3, 5, 6, 7, 8])
+    block = propagate_model(model, times, share_times, output_states=read)
+    expected = whole.P[:, read[:, None], read]
+    sigma = np.sqrt(np.diagonal(expected, axis1=1, axis2=2))
+    scale = sigma[:, :, None] * sigma[:, None, :]
+    assert block.P.shape == (len(times), len(read), len(read))
+    assert (np.abs(block.P - expected) <= 1e-12 * scale).all()
+    assert np.array_equal(block.source_P, whole.source_P)

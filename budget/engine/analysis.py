@@ -85,7 +85,7 @@ def propagate_model(model: ErrorModel, times: np.ndarray, source_times: np.ndarr
     """:func:`budget.engine.covariance.propagate` of a model's matrices and sources along its
     trajectory (F may jump at segment boundaries, the state at velocity steps: model.jumps,
     those inside ``times``; turns are cut into equal parts of at most MAX_STRETCH_TURN of
-    heading); options: tolerance, max_piece, advance, source_rows."""
+    heading); options: tolerance, max_piece, advance, source_rows, output_states."""
     jumps = tuple((t, J) for t, J in model.jumps if times[0] < t < times[-1])
     breakpoints = tuple(model.trajectory.breakpoints(MAX_STRETCH_TURN))
     n = len(model.states)
@@ -181,16 +181,20 @@ def analyse(spec: Spec, advance: Advance | None = None) -> Analysis:
     times, share_times, budget_times = time_grids(spec)
     check_free_vertical(spec, model, free_span(spec))
     if spec.aiding is None:
+        C = model.C_series(times)
+        read = np.flatnonzero(np.any(C != 0, axis=(0, 1)))       # the states the outputs read
         propagation = propagate_model(model, times, share_times, advance=advance,
-                                      source_rows=lambda t: model.C_series(t)[:, :3])
+                                      source_rows=lambda t: model.C_series(t)[:, :3],
+                                      output_states=read)
         positions = propagation.source_P
+        C = C[..., read]
     else:
         gnss = gnss_measurements(model, spec.aiding)
         model = gnss.model
         propagation = propagate_aided(gnss, spec, times, share_times, advance=advance)
         positions = output_covariance(model.C_series(share_times)[:, None, :3],
                                       propagation.source_P)
-    C = model.C_series(times)
+        C = model.C_series(times)
     series = sigma_series(output_covariance(C, propagation.P))
     names = tuple(s.name for s in model.sources)
     budgets = tuple(budget_of(names, positions[k], share_times[k])

@@ -257,7 +257,8 @@ class Piece:
 class Propagation:
     """Propagated covariances.
 
-    times : (T,) [s]; P : (T, n, n) total covariance at ``times``;
+    times : (T,) [s]; P : (T, n, n) total covariance at ``times``, or (T, k, k) its block of
+    the ``output_states`` given to ``propagate``;
     source_times : (K,) [s]; source_P : (K, S, n, n) covariance driven by each source alone,
     or (K, S, p, p) the same seen through the output rows R (p, n) given to ``propagate``,
     R P_s R'; pieces : the constant-F pieces used.
@@ -899,25 +900,58 @@ def _runs(steps: _Steps) -> list[tuple[int, int]]:
 
 
 def sandwich(phi: np.ndarray, stack: np.ndarray) -> np.ndarray:
-    """phi X phi' for every symmetric X of a stack (J, n, n), symmetrised, as two products of
-    all J n rows with phi' (two large matrix products instead of 2 J small ones)."""
+    """phi X phi' (J, k, k) for every symmetric X of a stack (J, n, n) and phi (k, n),
+    symmetrised, as two products of all J n rows with phi' (two large matrix products
+    instead of 2 J small ones)."""
     count, n, _ = stack.shape
-    half = (stack.reshape(count * n, n) @ phi.T).reshape(count, n, n)          # X phi'
-    full = (np.swapaxes(half, 1, 2).reshape(count * n, n) @ phi.T).reshape(count, n, n)
+    k = len(phi)
+    half = (stack.reshape(count * n, n) @ phi.T).reshape(count, n, k)          # X phi'
+    full = (np.swapaxes(half, 1, 2).reshape(count * k, n) @ phi.T).reshape(count, k, k)
     return 0.5 * (full + np.swapaxes(full, 1, 2))
 
 
-def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
+class _Outputs:
+    """P where the march reaches a row: ``block`` (outputs, k, k) holds the block of the
+    ``kept`` states (all where None) at the output rows (those below ``outputs``), ``whole``
+    the whole P by row at the rows ``needed`` (the ends of the pieces whose outputs are
+    interpolated)."""
+
+    def __init__(self, outputs: int, n: int, kept: np.ndarray | None, needed: set[int]):
+        self.outputs, self.kept, self.needed = outputs, kept, needed
+        size = n if kept is None else len(kept)
+        self.block = np.empty((outputs, size, size))
+        self.whole: dict[int, np.ndarray] = {}
+
+    def put(self, row: int, P: np.ndarray) -> None:
+        """Store the symmetric P (n, n) at ``row``."""
+        if row < self.outputs:
+            self.block[row] = P if self.kept is None else P[np.ix_(self.kept, self.kept)]
+        if row in self.needed:
+            self.whole[row] = P.copy()
+
+    def put_run(self, rows: slice, phi: np.ndarray, anchors: np.ndarray, qd: np.ndarray
+                ) -> None:
+        """Store Phi A Phi' + Qd at the output ``rows`` for the anchors A (K, n, n)."""
+        for index, row in enumerate(range(rows.start, rows.stop, rows.step)):
+            if row in self.needed:
+                self.whole[row] = sandwich(phi, anchors[index:index + 1])[0] + qd
+        if self.kept is not None:
+            phi, qd = phi[self.kept], qd[np.ix_(self.kept, self.kept)]
+        self.block[rows] = sandwich(phi, anchors) + qd
+
+
+def _march_total(cache: _StepCache, steps: _Steps, P: _Outputs, P0: np.ndarray, jumps: Jumps,
                  advance: Advance, before: dict | None = None) -> None:
-    """Fill P (T, n, n), P[0] set and symmetric, by P <- Phi P Phi' + Qd over the steps, jumps
-    applied; every stored P is symmetrised. ``before`` (if given) receives, by time index, P
-    just before each jump at an output time.
+    """Fill the store P from the symmetric P0 (stored at row 0) by P <- Phi P Phi' + Qd over
+    the steps, jumps applied; every stored P is symmetrised. ``before`` (if given) receives,
+    by row, P just before each jump at an output time.
 
     In a run of K >= BATCH equal steps from P(0), P is marched only at every M-th step,
     M = ceil(sqrt(K)), and the outputs between are filled for all anchors j at once:
     P(j M + r) = Phi_r P(j M) Phi_r' + Qd_r, one batched product per r.
     """
-    current = P[0].copy()
+    current = np.array(P0, dtype=float)
+    P.put(0, current)
     work = np.empty_like(current)
     for done, (first, count) in enumerate(_runs(steps)):
         k, dt = int(steps.piece[first]), float(steps.length[first])
@@ -928,7 +962,7 @@ def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
                 np.matmul(work, phi_t, out=current)
                 current += qd
                 if steps.reached[step] >= 0:
-                    P[steps.reached[step]] = 0.5 * (current + current.T)
+                    P.put(int(steps.reached[step]), 0.5 * (current + current.T))
         else:
             size = int(np.ceil(np.sqrt(count)))
             phis, qds = cache.total_table(k, dt, size)
@@ -937,12 +971,19 @@ def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
             for j in range(1, len(anchors)):
                 anchor = phis[-1] @ anchors[j - 1] @ phis[-1].T + qds[-1]
                 anchors[j] = 0.5 * (anchor + anchor.T)
-            base = steps.reached[first] - 1
+            base = int(steps.reached[first]) - 1
             for r in range(1, size + 1):
                 reach = slice(base + r, base + count + 1, size)
                 some = len(range(reach.start, reach.stop, size))
-                P[reach] = sandwich(phis[r - 1], anchors[:some]) + qds[r - 1]
-            current = P[base + count].copy()
+                P.put_run(reach, phis[r - 1], anchors[:some], qds[r - 1])
+            if P.kept is None:
+                current = P.block[base + count].copy()
+            else:                                              # the run's last P, whole
+                j = (count - 1) // size
+                r = count - j * size
+                current = sandwich(phis[r - 1], anchors[j:j + 1])[0] + qds[r - 1]
+            if base + count in P.needed:
+                P.whole[base + count] = current.copy()
         last = first + count - 1
         if steps.jump[last] >= 0:
             J = jumps[steps.jump[last]][1]
@@ -950,7 +991,7 @@ def _march_total(cache: _StepCache, steps: _Steps, P: np.ndarray, jumps: Jumps,
                 before[int(steps.reached[last])] = 0.5 * (current + current.T)
             current = sandwich(J, current[None])[0]
             if steps.reached[last] >= 0:
-                P[steps.reached[last]] = current
+                P.put(int(steps.reached[last]), current)
         current = 0.5 * (current + current.T)
         if done % 64 == 0:
             advance(0.7 * first / len(steps.piece))
@@ -1175,17 +1216,19 @@ def _doubled(phi: np.ndarray, unit: np.ndarray, count: int) -> tuple[np.ndarray,
 
 def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndarray,
                       P0: np.ndarray, jumps: Jumps, advance: Advance, F_series: FSeries,
-                      G_series: FSeries | None, tolerance: float
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """P (T, n, n) at ``times`` [s] from P0: marched from piece end to piece end where F
-    varies (the outputs inside such a piece interpolated, ``budget.engine.hermite``), and
-    output to output where it is constant (exact there). Returns P and the mask (T,) of the
-    interpolated outputs: their variances are within the tolerance, but an interpolated P is
-    not positive semi-definite by construction (where P is nearly singular, an eigenvalue may
-    go below zero by about the tolerance times its scale).
+                      G_series: FSeries | None, tolerance: float,
+                      kept: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """P (T, k, k) at ``times`` [s] from P0, the block of the ``kept`` states (all where
+    None): marched from piece end to piece end where F varies (the outputs inside such a
+    piece interpolated, ``budget.engine.hermite``), and output to output where it is constant
+    (exact there). Returns P and the mask (T,) of the interpolated outputs: their variances
+    are within the tolerance, but an interpolated P is not positive semi-definite by
+    construction (where P is nearly singular, an eigenvalue may go below zero by about the
+    tolerance times its scale).
 
-    The march writes into one buffer: the outputs' rows first (P is a view of them, not a
-    copy), then the piece ends that are no output."""
+    The march keeps the whole P only at the ends of the interpolated pieces (``_Outputs``):
+    a 24 h flight on a 1 s grid holds 504 MB of P in 27 states, 56 MB in the 9 that its
+    outputs read."""
     from budget.engine import hermite
 
     varying = [k for k, piece in enumerate(pieces) if piece.samples is not None]
@@ -1202,14 +1245,14 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
     output = np.minimum(np.searchsorted(times, march_times), len(times) - 1)
     is_output = times[output] == march_times
     row = np.where(is_output, output, len(times) + np.cumsum(~is_output) - 1)
-    marched = np.empty((len(times) + int((~is_output).sum()), *np.shape(P0)))
-    marched[0] = P0
+    ends_at = set(row[np.searchsorted(march_times, bounds)].tolist())
+    marched = _Outputs(len(times), len(P0), kept, ends_at)
     steps = _steps(pieces, march_times, [t for t, _ in jumps],
                    frozenset(turning_pieces(pieces, G_series)))
     steps.reached[:] = np.where(steps.reached >= 0, row[steps.reached], -1)
     before: dict = {}
-    _march_total(cache, steps, marched, jumps, advance, before)
-    P = marched[:len(times)]
+    _march_total(cache, steps, marched, P0, jumps, advance, before)
+    P = marched.block
     noise = cache.noise
     weights = hermite.end_weights(_SAMPLES)
     by_count: dict[int, list] = {}
@@ -1221,22 +1264,22 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
             chosen = [pieces[k] for k, _, _ in chunk]
             at_start = row[np.searchsorted(march_times, [p.start for p in chosen])]
             at_end = row[np.searchsorted(march_times, [p.end for p in chosen])]
-            P_start = marched[at_start]
-            P_end = np.array([before.get(int(i), marched[i]) for i in at_end])
+            P_start = np.array([marched.whole[int(i)] for i in at_start])
+            P_end = np.array([before.get(int(i), marched.whole[int(i)]) for i in at_end])
             A, M = _derivative_data(chosen, weights[:, :hermite.ORDER], noise, cache.Qc)
             ends = [hermite.derivatives(P_x, A[:, e], M[:, e])
                     for e, P_x in enumerate((P_start, P_end))]
             at = np.array([times[a:b] for _, a, b in chunk])
             starts = np.array([[p.start] for p in chosen])
             fractions = (at - starts) / (np.array([[p.end] for p in chosen]) - starts)
-            values, error = hermite.interpolate(ends[0], ends[1], fractions)
+            values, error = hermite.interpolate(ends[0], ends[1], fractions, kept)
             for j, (k, a, b) in enumerate(chunk):
                 if error[j].max() <= tolerance:
                     P[a:b] = values[j]
                 else:
                     P[a:b] = _interpolate_piece(pieces[k], P_start[j], P_end[j], times[a:b],
                                                 weights, noise, cache, F_series, G_series,
-                                                tolerance)
+                                                tolerance, kept)
     return P, skipped
 
 
@@ -1274,18 +1317,20 @@ def _derivative_data(pieces: Sequence[Piece], weights: np.ndarray, noise: np.nda
 def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
                        at: np.ndarray, weights: np.ndarray, noise: np.ndarray,
                        cache: _StepCache, F_series: FSeries, G_series: FSeries | None,
-                       tolerance: float, depth: int = 0) -> np.ndarray:
-    """P at the times ``at`` [s] inside a piece whose F (or G) varies, from P at its ends:
-    septic Hermite interpolation, its error estimated against the degree-9 polynomial (all
-    four derivatives of the end ``weights``); where that estimate exceeds ``tolerance`` the
-    piece is halved (its middle from a step of the first half) and each half interpolated."""
+                       tolerance: float, kept: np.ndarray | None = None, depth: int = 0
+                       ) -> np.ndarray:
+    """P at the times ``at`` [s] inside a piece whose F (or G) varies, from P at its ends
+    (the block of the ``kept`` states): septic Hermite interpolation, its error estimated
+    against the degree-9 polynomial (all four derivatives of the end ``weights``); where that
+    estimate exceeds ``tolerance`` the piece is halved (its middle from a step of the first
+    half) and each half interpolated."""
     from budget.engine import hermite
 
     h = piece.end - piece.start
     A, M = _derivative_data([piece], weights, noise, cache.Qc)
     ends = [hermite.derivatives(P_x, A[:, e, 0], M[:, e, 0])
             for e, P_x in enumerate((P_start, P_end))]
-    values, error = hermite.interpolate(ends[0], ends[1], (at - piece.start) / h)
+    values, error = hermite.interpolate(ends[0], ends[1], (at - piece.start) / h, kept)
     if error.max() <= tolerance or depth >= MAX_HALVINGS:
         return values
     middle = 0.5 * (piece.start + piece.end)
@@ -1299,16 +1344,16 @@ def _interpolate_piece(piece: Piece, P_start: np.ndarray, P_end: np.ndarray,
     phi, phi_t, qd = cache.whole_step_of(halves[0], G_series)
     P_middle = phi @ P_start @ phi_t + qd
     P_middle = 0.5 * (P_middle + P_middle.T)
-    out = np.empty((len(at), *P_start.shape))
+    out = np.empty((len(at), *values.shape[1:]))
     split = int(np.searchsorted(at, middle))
     exact = split < len(at) and at[split] == middle
     if exact:
-        out[split] = P_middle
+        out[split] = P_middle if kept is None else P_middle[np.ix_(kept, kept)]
     for (lo, hi), half, (P_a, P_b) in zip(((0, split), (split + exact, len(at))), halves,
                                            ((P_start, P_middle), (P_middle, P_end))):
         if hi > lo:
             out[lo:hi] = _interpolate_piece(half, P_a, P_b, at[lo:hi], weights, noise, cache,
-                                            F_series, G_series, tolerance, depth + 1)
+                                            F_series, G_series, tolerance, kept, depth + 1)
     return out
 
 
@@ -1383,7 +1428,8 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
               tolerance: float = DEFAULT_TOLERANCE, max_piece: float = MAX_PIECE,
               advance: Advance | None = None, jumps: Jumps = (),
               G_series: FSeries | None = None,
-              source_rows: FSeries | None = None) -> Propagation:
+              source_rows: FSeries | None = None,
+              output_states: np.ndarray | None = None) -> Propagation:
     """Propagate the total covariance on ``times`` and each source's on ``source_times``.
 
     Parameters
@@ -1402,6 +1448,8 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
     source_rows : times (K,) [s] -> rows R (K, p, n): each source's covariance is kept as
         R P_s R' only (p x p), e.g. the position outputs; where F and R stay constant over
         many source times, those are then found without the full matrices in between.
+    output_states : the states (k,) whose block of P is kept at ``times`` (default all): the
+        ones the outputs read, so that P at every output takes k² values, not n².
 
     Returns
     -------
@@ -1421,8 +1469,9 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
     cache = _StepCache(pieces, G, Qc, inputs)
 
     whole = _whole_steps(cache, pieces, inputs, G_series)
+    read = None if output_states is None else np.asarray(output_states, dtype=int)
     P, interpolated = fill_interpolated(cache, pieces, times, np.array(P0, dtype=float), jumps,
-                                        advance, F_series, G_series, tolerance)
+                                        advance, F_series, G_series, tolerance, read)
 
     weights = source_qc[:, inputs]
     source_p0 = np.asarray(source_p0, dtype=float)
@@ -1447,6 +1496,10 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
     check_covariance(total, scale=peak)
     sample = source_P[:: max(1, len(source_times) // 32)]
     if rows is None:
+        if read is not None:                  # the total's peak is known on those states
+            floor = np.zeros(np.shape(P0))
+            floor[np.ix_(read, read)] = peak
+            peak = floor
         check_covariance(sample, scale=np.maximum(sample.sum(axis=1)[:, None], peak))
     else:
         summed = sample.sum(axis=1)

@@ -84,14 +84,15 @@ def derivatives(P: np.ndarray, A: np.ndarray, M: np.ndarray) -> np.ndarray:
     return out
 
 
-def interpolate(start: np.ndarray, end: np.ndarray, s: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
+def interpolate(start: np.ndarray, end: np.ndarray, s: np.ndarray,
+                kept: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """P at fractions ``s`` of pieces from the derivatives at their ends.
 
     start, end : (D, n, n), or (D, K, n, n) for K pieces, P and its derivatives, D = 4 or 5
     (``ESTIMATE_ORDERS``); s : (m,), or (K, m) with the same number m of outputs in each
-    piece. Returns the septic values (m, n, n) or (K, m, n, n) and, per output, the largest
-    relative difference of a variance from the Hermite polynomial it is judged against,
+    piece; kept : the states (k,) whose block of P is returned (default all). Returns the
+    septic values (m, k, k) or (K, m, k, k) and, per output, the largest relative difference
+    of a variance of any state from the Hermite polynomial it is judged against,
     |dP_ii| / P_ii, (m,) or (K, m) [-] (states whose variance is zero at both ends do not
     count; a variance is judged against at least 1e-6 of its larger end value)."""
     single = start.ndim == 3
@@ -111,11 +112,17 @@ def interpolate(start: np.ndarray, end: np.ndarray, s: np.ndarray
         return out.reshape(count, m, 2 * size)
 
     septic, other = weights(ORDER), weights(ESTIMATE_ORDERS[size])
-    values = (septic @ data).reshape(count, m, n, n)
     diagonal = data.reshape(count, 2 * size, n, n)[:, :, np.arange(n), np.arange(n)]
+    if kept is None:
+        values = (septic @ data).reshape(count, m, n, n)
+        fitted = np.diagonal(values, axis1=-2, axis2=-1)
+    else:
+        block = np.moveaxis(ends[..., kept[:, None], kept], 2, 0).reshape(count, 2 * size, -1)
+        values = (septic @ block).reshape(count, m, len(kept), len(kept))
+        fitted = septic @ diagonal                                          # (K, m, n)
     difference = np.abs((septic - other) @ diagonal)                        # (K, m, n)
     scale = np.maximum(diagonal[:, 0], diagonal[:, 1])[:, None, :]         # P at both ends
-    variance = np.maximum(np.diagonal(values, axis1=-2, axis2=-1), 1e-6 * scale)
+    variance = np.maximum(fitted, 1e-6 * scale)
     relative = np.where(scale > 0, difference / np.where(variance > 0, variance, 1.0), 0.0)
     error = relative.max(axis=-1)
     return (values[0], error[0]) if single else (values, error)
