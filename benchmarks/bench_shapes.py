@@ -5,8 +5,9 @@ every sensor term on every axis, baro-inertial vertical channel): the constant-c
 pieces and the median time of ``analyse`` (propagation, per-source budget, every metric,
 results dict), and its ratio to the straight cruise. Then, as whole processes (imports
 included, median of three): ``budget run`` of the 4 h benchmark mission, ``budget report``
-of specs/transport-nav-grade.toml, ``budget check specs/*.toml``. Each row says whether it
-meets its goal. Run: ``python benchmarks/bench_shapes.py`` (about a minute).
+of specs/transport-nav-grade.toml, ``budget check specs/*.toml``, and ``budget run`` of a 24 h
+leg on a 1 s grid with its peak memory. Each row with a goal says whether it meets it. Run:
+``python benchmarks/bench_shapes.py`` (about a minute).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from machine import machine  # noqa: E402
-from shapes import BENCHMARK, SHAPES  # noqa: E402
+from shapes import BENCHMARK, LONG_LEG, SHAPES  # noqa: E402
 
 from budget.engine.analysis import analyse, propagate_model, time_grids  # noqa: E402
 from budget.spec.loader import load_spec  # noqa: E402
@@ -49,6 +50,20 @@ def process(*args: str) -> float:
     command = [sys.executable, "-m", "budget", *args]
     return median_time(lambda: subprocess.run(command, cwd=ROOT, capture_output=True,
                                               check=False))
+
+
+def process_peak(*args: str) -> tuple[float, float]:
+    """Median wall time [s] and largest peak resident memory [MiB] of ``budget ARGS`` as a
+    new process (the kernel's own accounting of the finished child)."""
+    times, peaks = [], []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        child = subprocess.Popen([sys.executable, "-m", "budget", *args], cwd=ROOT,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _, _, usage = os.wait4(child.pid, 0)
+        times.append(time.perf_counter() - start)
+        peaks.append(usage.ru_maxrss / 1024.0)                  # KiB on Linux
+    return statistics.median(times), max(peaks)
 
 
 def verdict(ok: bool) -> str:
@@ -90,10 +105,16 @@ def main() -> None:
                       process("check", *sorted(str(p.relative_to(ROOT))
                                                for p in (ROOT / "specs").glob("*.toml")))),
         }
+        long_leg = Path(folder) / "long.toml"
+        long_leg.write_text(LONG_LEG)
+        long_time, long_peak = process_peak("run", str(long_leg), "--json",
+                                            str(Path(folder) / "long.json"))
     print(f"\n{'whole process, median of 3':52s} {'time [s]':>9s} {'goal [s]':>9s}")
     for key, (label, seconds) in measured.items():
         print(f"{label:52s} {seconds:9.2f} {PROCESS_GOALS[key]:9.1f}  "
               f"{verdict(seconds < PROCESS_GOALS[key])}")
+    print(f"{'budget run (24 h leg, 1 s grid, 86 401 outputs)':52s} {long_time:9.2f} "
+          f"{'':9s}  peak {long_peak:.0f} MiB")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@ stationary one), every sensor term on every axis, a baro-inertial vertical chann
 
 ``SHAPES`` maps each shape's name to its spec (TOML text), in table order; ``BENCHMARK`` is
 the benchmark mission of ``bench_propagation.py`` (climb, cruise, turn, north-east leg,
-descent).
+descent); ``LONG_LEG`` a day-long leg on a 1 s grid, for the memory a long grid takes.
 """
 
 from __future__ import annotations
@@ -82,3 +82,7 @@ SHAPES = {
 }
 
 BENCHMARK = SHAPES["climb, cruise, turn, north-east leg, descent"]
+
+LONG_LEG = _mission("A 24 h south-east leg", "24 h", "1 s", ("48 deg", "11 deg", "10 km"),
+                    [_segment("24 h", "230 m/s", 100.0)])
+"""24 h on a 1 s grid (86 401 outputs), the leg drifting south so that F varies: memory."""
