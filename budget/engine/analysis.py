@@ -183,11 +183,11 @@ def analyse(spec: Spec, advance: Advance | None = None) -> Analysis:
     if spec.aiding is None:
         C = model.C_series(times)
         read = np.flatnonzero(np.any(C != 0, axis=(0, 1)))       # the states the outputs read
+        C = C[..., read]
         propagation = propagate_model(model, times, share_times, advance=advance,
                                       source_rows=lambda t: model.C_series(t)[:, :3],
                                       output_states=read)
         positions = propagation.source_P
-        C = C[..., read]
     else:
         gnss = gnss_measurements(model, spec.aiding)
         model = gnss.model
