@@ -52,17 +52,30 @@ def process(*args: str) -> float:
                                               check=False))
 
 
+PEAK_PROBE = """
+import atexit, runpy, sys
+def peak():
+    with open("/proc/self/status") as status:
+        line = next(line for line in status if line.startswith("VmHWM:"))
+    sys.stderr.write("\\n" + line)
+atexit.register(peak)
+sys.argv = ["budget", *sys.argv[1:]]
+runpy.run_module("budget", run_name="__main__")
+"""
+"""Runs ``budget ARGS`` and writes, as it exits, the high-water mark of its own resident
+memory (VmHWM of the process image, not counting the parent it was forked from)."""
+
+
 def process_peak(*args: str) -> tuple[float, float]:
     """Median wall time [s] and largest peak resident memory [MiB] of ``budget ARGS`` as a
-    new process (the kernel's own accounting of the finished child)."""
+    new process."""
     times, peaks = [], []
     for _ in range(REPEATS):
         start = time.perf_counter()
-        child = subprocess.Popen([sys.executable, "-m", "budget", *args], cwd=ROOT,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        _, _, usage = os.wait4(child.pid, 0)
+        done = subprocess.run([sys.executable, "-c", PEAK_PROBE, *args], cwd=ROOT,
+                              capture_output=True, text=True, check=False)
         times.append(time.perf_counter() - start)
-        peaks.append(usage.ru_maxrss / 1024.0)                  # KiB on Linux
+        peaks.append(float(done.stderr.rsplit("VmHWM:", 1)[1].split()[0]) / 1024.0)   # kB
     return statistics.median(times), max(peaks)
 
 
