@@ -288,3 +288,13 @@ def test_the_block_of_the_output_states_is_that_of_the_whole_propagation(name):
     assert block.P.shape == (len(times), len(read), len(read))
     assert (np.abs(block.P - expected) <= 1e-12 * scale).all()
     assert np.array_equal(block.source_P, whole.source_P)
+
+
+@pytest.mark.parametrize("output_states", [None, [0], [0, 1]])
+def test_a_covariance_that_is_not_psd_outside_the_kept_block_is_still_refused(output_states):
+    # the check reads the whole P at sampled outputs, not the block kept for the outputs
+    P0 = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 2.0], [0.0, 2.0, 1.0]])   # not PSD in 1, 2
+    times = np.arange(0.0, 11.0)
+    with pytest.raises(ValueError, match="not positive semi-definite"):
+        propagate(lambda t: np.zeros((np.size(t), 3, 3)), np.eye(3), np.diag([1e-4] * 3), P0,
+                  np.zeros((1, 3)), np.zeros((1, 3)), times, times, output_states=output_states)

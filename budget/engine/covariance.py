@@ -1217,14 +1217,16 @@ def _doubled(phi: np.ndarray, unit: np.ndarray, count: int) -> tuple[np.ndarray,
 def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndarray,
                       P0: np.ndarray, jumps: Jumps, advance: Advance, F_series: FSeries,
                       G_series: FSeries | None, tolerance: float,
-                      kept: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      kept: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """P (T, k, k) at ``times`` [s] from P0, the block of the ``kept`` states (all where
     None): marched from piece end to piece end where F varies (the outputs inside such a
     piece interpolated, ``budget.engine.hermite``), and output to output where it is constant
-    (exact there). Returns P and the mask (T,) of the interpolated outputs: their variances
-    are within the tolerance, but an interpolated P is not positive semi-definite by
-    construction (where P is nearly singular, an eigenvalue may go below zero by about the
-    tolerance times its scale).
+    (exact there). Returns P, the mask (T,) of the interpolated outputs (their variances are
+    within the tolerance, but an interpolated P is not positive semi-definite by
+    construction: where P is nearly singular, an eigenvalue may go below zero by about the
+    tolerance times its scale) and the whole P at up to CHECKED_OUTPUTS of the other
+    outputs, evenly spread, for the check of positive semi-definiteness.
 
     The march keeps the whole P only at the ends of the interpolated pieces (``_Outputs``):
     a 24 h flight on a 1 s grid holds 504 MB of P in 27 states, 56 MB in the 9 that its
@@ -1246,7 +1248,9 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
     is_output = times[output] == march_times
     row = np.where(is_output, output, len(times) + np.cumsum(~is_output) - 1)
     ends_at = set(row[np.searchsorted(march_times, bounds)].tolist())
-    marched = _Outputs(len(times), len(P0), kept, ends_at)
+    plain = np.flatnonzero(~skipped)
+    checked = plain[:: max(1, len(plain) // CHECKED_OUTPUTS)].tolist()
+    marched = _Outputs(len(times), len(P0), kept, ends_at | set(checked))
     steps = _steps(pieces, march_times, [t for t, _ in jumps],
                    frozenset(turning_pieces(pieces, G_series)))
     steps.reached[:] = np.where(steps.reached >= 0, row[steps.reached], -1)
@@ -1280,8 +1284,11 @@ def fill_interpolated(cache: _StepCache, pieces: Sequence[Piece], times: np.ndar
                     P[a:b] = _interpolate_piece(pieces[k], P_start[j], P_end[j], times[a:b],
                                                 weights, noise, cache, F_series, G_series,
                                                 tolerance, kept)
-    return P, skipped
+    return P, skipped, np.array([marched.whole[i] for i in checked])
 
+
+CHECKED_OUTPUTS = 128
+"""Marched outputs whose whole P is checked for positive semi-definiteness [-]."""
 
 MAX_HALVINGS = 12
 """Most halvings of a piece whose interpolation error estimate exceeds the tolerance [-]."""
@@ -1470,8 +1477,8 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
 
     whole = _whole_steps(cache, pieces, inputs, G_series)
     read = None if output_states is None else np.asarray(output_states, dtype=int)
-    P, interpolated = fill_interpolated(cache, pieces, times, np.array(P0, dtype=float), jumps,
-                                        advance, F_series, G_series, tolerance, read)
+    P, _, total = fill_interpolated(cache, pieces, times, np.array(P0, dtype=float), jumps,
+                                    advance, F_series, G_series, tolerance, read)
 
     weights = source_qc[:, inputs]
     source_p0 = np.asarray(source_p0, dtype=float)
@@ -1490,16 +1497,10 @@ def propagate(F_series: FSeries, G: np.ndarray, Qc: np.ndarray, P0: np.ndarray,
                    stack, source_P, weights,
                    jumps, whole, advance, rows)
     advance(1.0)
-    marched = np.flatnonzero(~interpolated)
-    total = P[marched[:: max(1, len(marched) // 128)]]          # a sample, not a copy of P
     peak = np.diag(np.diagonal(total, axis1=-2, axis2=-1).max(axis=0))
     check_covariance(total, scale=peak)
     sample = source_P[:: max(1, len(source_times) // 32)]
     if rows is None:
-        if read is not None:                  # the total's peak is known on those states
-            floor = np.zeros(np.shape(P0))
-            floor[np.ix_(read, read)] = peak
-            peak = floor
         check_covariance(sample, scale=np.maximum(sample.sum(axis=1)[:, None], peak))
     else:
         summed = sample.sum(axis=1)
