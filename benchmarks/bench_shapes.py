@@ -45,13 +45,6 @@ def median_time(function, repeats: int = REPEATS) -> float:
     return statistics.median(times)
 
 
-def process(*args: str) -> float:
-    """Median wall time of ``budget ARGS`` as a new process [s]."""
-    command = [sys.executable, "-m", "budget", *args]
-    return median_time(lambda: subprocess.run(command, cwd=ROOT, capture_output=True,
-                                              check=False))
-
-
 PEAK_PROBE = """
 import atexit, runpy, sys
 def peak():
@@ -77,6 +70,11 @@ def process_peak(*args: str) -> tuple[float, float]:
         times.append(time.perf_counter() - start)
         peaks.append(float(done.stderr.rsplit("VmHWM:", 1)[1].split()[0]) / 1024.0)   # kB
     return statistics.median(times), max(peaks)
+
+
+def process(*args: str) -> float:
+    """Median wall time of ``budget ARGS`` as a new process [s]."""
+    return process_peak(*args)[0]
 
 
 def verdict(ok: bool) -> str:

@@ -152,14 +152,20 @@ _TO_RESIDUAL = _lagrange(_RESIDUAL_NODES)
 _DRIFT_AT_RESIDUAL = np.polynomial.polynomial.polyval(_RESIDUAL_NODES, _DRIFT).T   # (8, 5)
 
 
+def _weighted(samples: np.ndarray, lengths: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """h sum_i w_i F_i (N, m, n, n) for F at each piece's five samples (N, 5, n, n), the
+    lengths h (N,) and the weights (N, m, 5) of m combinations per piece."""
+    count, n = len(samples), samples.shape[-1]
+    flat = samples.reshape(count, 5, n * n) * lengths[:, None, None]
+    return (weights @ flat).reshape(count, -1, n, n)
+
+
 def drift(samples: np.ndarray, lengths: np.ndarray, fractions: np.ndarray) -> np.ndarray:
     """C(x) = the integral of F - mean(F) from each piece's start to the ``fractions`` x of
     it (N, m) [-], from F at its five samples (N, 5, n, n) [1/s] and the lengths (N,) [s]
     (the quartic through the samples): (N, m, n, n) [-]."""
-    count, n = len(samples), samples.shape[-1]
     weights = np.polynomial.polynomial.polyval(fractions, _DRIFT)           # (5, N, m)
-    flat = samples.reshape(count, 5, n * n) * lengths[:, None, None]
-    return (np.moveaxis(weights, 0, -1) @ flat).reshape(count, -1, n, n)
+    return _weighted(samples, lengths, np.moveaxis(weights, 0, -1))
 
 
 def inner_step_maps(samples: np.ndarray, lengths: np.ndarray, D: np.ndarray,
@@ -182,13 +188,11 @@ def inner_step_maps(samples: np.ndarray, lengths: np.ndarray, D: np.ndarray,
     its piece [-]. Returns (I + C(x1), I + C(x2), K), each (N, n, n).
     """
     poly = np.polynomial.polynomial.polyval
-    count, n = len(samples), samples.shape[-1]
     C1, C2 = np.moveaxis(drift(samples, lengths, np.stack([start, end], axis=1)), 1, 0)
     width = np.where(end > start, end - start, 1.0)
     weights = (poly(end, _DRIFT_AREA) - poly(start, _DRIFT_AREA)) / width           # (5, N)
-    mean = (weights.T[:, None, :] @ (samples.reshape(count, 5, n * n)
-                                     * lengths[:, None, None])).reshape(count, n, n)
-    eye = np.eye(n)
+    mean = _weighted(samples, lengths, weights.T[:, None, :])[:, 0]        # mean of C over it
+    eye = np.eye(samples.shape[-1])
     return eye + C1, eye + C2, eye + C2 - mean - D
 
 _G_POINTS = np.concatenate([_SAMPLES, _GAUSS, 0.5 * _GAUSS, 0.5 + 0.5 * _GAUSS])
@@ -420,9 +424,9 @@ def piece_errors(samples: np.ndarray, lengths: np.ndarray, references: np.ndarra
     if not with_inner:
         return measure(end), np.zeros(len(lengths))
     mean = np.tensordot(_MEAN, scaled, (0, 1)) * h                        # h mean(F)
-    drift = np.tensordot(_DRIFT_AT_RESIDUAL, scaled, (1, 1)) * h           # C (8, N, n, n)
+    integral = np.tensordot(_DRIFT_AT_RESIDUAL, scaled, (1, 1)) * h        # C (8, N, n, n)
     varying = np.tensordot(_TO_RESIDUAL, scaled, (1, 1)) * h - mean        # h (F - mean F)
-    residual = (mean @ drift - drift @ mean + varying @ drift - (whole - mean))
+    residual = (mean @ integral - integral @ mean + varying @ integral - (whole - mean))
     quarters = 0.125 * (residual[0::2] + residual[1::2])                   # (4, N, n, n)
     inner = measure(np.cumsum(quarters[:3], axis=0)).max(axis=0)
     return measure(end), np.maximum(inner, measure(quarters).sum(axis=0))
