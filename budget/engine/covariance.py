@@ -1189,18 +1189,24 @@ def _project_source_run(step: tuple[np.ndarray, np.ndarray], stack: np.ndarray,
     seen[0] = R
     for i in range(count):
         seen[i + 1] = seen[i] @ phi
-    start = np.swapaxes(stack, 0, 1).reshape(n, sources * n)                  # (n, S n)
-    half = (seen[1:].reshape(-1, n) @ start).reshape(count, p, sources, n)
-    values = np.einsum("rasn,rbn->rsab", half, seen[1:])                       # (K, S, p, p)
+    values = _seen_sandwiches(seen[1:], stack)                                 # (K, S, p, p)
     if len(unit):
-        inputs = np.swapaxes(unit, 0, 1).reshape(n, len(unit) * n)
-        half = (seen[:-1].reshape(-1, n) @ inputs).reshape(count, p, len(unit), n)
-        parts = np.cumsum(np.einsum("rajn,rbn->rjab", half, seen[:-1]), axis=0)
-        values += np.einsum("sj,rjab->rsab", weights, parts)
+        parts = np.cumsum(_seen_sandwiches(seen[:-1], unit), axis=0)           # (K, J, p, p)
+        flat = weights @ np.moveaxis(parts, 1, 0).reshape(len(unit), -1)          # (S, K p p)
+        values += np.moveaxis(flat.reshape(sources, count, p, p), 0, 1)
     source_P[reached] = 0.5 * (values + np.swapaxes(values, -1, -2))
     power, total = _doubled(phi, unit, count)
     noise = (weights @ total.reshape(len(total), n * n)).reshape(stack.shape)
     return sandwich(power, stack) + noise
+
+
+def _seen_sandwiches(seen: np.ndarray, stack: np.ndarray) -> np.ndarray:
+    """A_r X_s A_r' (K, S, p, p) for the rows A_r (K, p, n) and the matrices X_s (S, n, n),
+    as matrix products only."""
+    (count, p, n), sources = seen.shape, len(stack)
+    start = np.swapaxes(stack, 0, 1).reshape(n, sources * n)                  # (n, S n)
+    half = (seen.reshape(-1, n) @ start).reshape(count, p * sources, n)      # A_r X_s
+    return np.swapaxes((half @ np.swapaxes(seen, 1, 2)).reshape(count, p, sources, p), 1, 2)
 
 
 def _doubled(phi: np.ndarray, unit: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
