@@ -3,11 +3,15 @@
 For every shape of ``shapes.SHAPES`` (4 h on a 1 s grid, 72 h stationary on a 60 s grid,
 every sensor term on every axis, baro-inertial vertical channel): the constant-coefficient
 pieces and the median time of ``analyse`` (propagation, per-source budget, every metric,
-results dict), and its ratio to the straight cruise. Then, as whole processes (imports
-included, median of three): ``budget run`` of the 4 h benchmark mission, ``budget report``
-of specs/transport-nav-grade.toml, ``budget check specs/*.toml``, and ``budget run`` of a 24 h
-leg on a 1 s grid with its peak memory. Each row with a goal says whether it meets it. Run:
-``python benchmarks/bench_shapes.py`` (about a minute).
+results dict), and its ratio to the straight cruise; the same with no accuracy asked of the
+pieces (tolerance 1e6: only the cuts the share grid, the segments and the 180 deg stretches
+force), which is what the shape costs whatever the subdivision rule; and ``budget run`` of
+the shape as a whole process (imports and results.json included, median of three), what a
+user waits for, with its ratio to the cruise's. Then, as whole processes: ``budget run`` of
+the 4 h benchmark mission, ``budget report`` of specs/transport-nav-grade.toml, ``budget
+check specs/*.toml``, and ``budget run`` of a 24 h leg on a 1 s grid with its peak memory.
+Each row with a goal says whether it meets it. Run: ``python benchmarks/bench_shapes.py``
+(about two minutes).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from machine import machine  # noqa: E402
 from shapes import BENCHMARK, LONG_LEG, SHAPES  # noqa: E402
 
 from budget.engine.analysis import analyse, propagate_model, time_grids  # noqa: E402
+from budget.engine.covariance import DEFAULT_TOLERANCE  # noqa: E402
 from budget.spec.loader import load_spec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,6 +39,8 @@ REPEATS = 3
 ANALYSE_GOAL = 1.0           # [s] every shape
 SPREAD_GOAL = 1.5            # slowest shape over straight cruise [-]
 PROCESS_GOALS = {"run": 1.5, "report": 4.0, "check": 5.0}   # [s]
+UNASKED = 1e6
+"""Tolerance that asks no accuracy of the pieces [-]: only the forced cuts remain."""
 
 
 def median_time(function, repeats: int = REPEATS) -> float:
@@ -93,17 +100,29 @@ def main() -> None:
             spec = load_spec(str(path))
             analysis = analyse(spec)                 # imports and caches warm
             times, share_times, _ = time_grids(spec)
-            pieces = len(propagate_model(analysis.model, times, share_times).pieces)
-            rows.append((name, pieces, len(times), median_time(lambda spec=spec: analyse(spec))))
-        cruise = rows[0][3]
-        print(f"\n{'shape':44s} {'outputs':>8s} {'pieces':>7s} {'analyse [s]':>12s} "
-              f"{'/ cruise':>9s}")
-        for name, pieces, outputs, seconds in rows:
-            print(f"{name:44s} {outputs:8d} {pieces:7d} {seconds:12.2f} {seconds / cruise:9.2f}")
-        slowest = max(seconds for *_, seconds in rows)
+            pieces = [len(propagate_model(analysis.model, times, share_times,
+                                          tolerance=tolerance).pieces)
+                      for tolerance in (DEFAULT_TOLERANCE, UNASKED)]
+            rows.append((name, len(times), pieces,
+                         median_time(lambda spec=spec: analyse(spec)),
+                         median_time(lambda spec=spec: analyse(spec, tolerance=UNASKED)),
+                         process("run", str(path), "--json", str(Path(folder) / "s.json"))))
+        _, _, _, *cruise = rows[0]
+        print(f"\n{'':52s} {'analyse':>20s} {'no accuracy asked':>26s} {'budget run':>17s}")
+        print(f"{'shape':44s} {'outputs':>7s} {'pieces':>7s} {'[s]':>6s} {'/ cruise':>9s} "
+              f"{'pieces':>7s} {'[s]':>6s} {'/ cruise':>9s} {'[s]':>6s} {'/ cruise':>9s}")
+        for name, outputs, (pieces, forced), *seconds in rows:
+            columns = [(pieces, seconds[0], cruise[0]), (forced, seconds[1], cruise[1])]
+            print(f"{name:44s} {outputs:7d} "
+                  + " ".join(f"{count:7d} {value:6.2f} {value / base:9.2f}"
+                             for count, value, base in columns)
+                  + f" {seconds[2]:6.2f} {seconds[2] / cruise[2]:9.2f}")
+        slowest = max(row[3] for row in rows)
         print(f"goal analyse < {ANALYSE_GOAL:g} s for every shape: {verdict(slowest < ANALYSE_GOAL)}"
               f" (slowest {slowest:.2f} s); slowest within {SPREAD_GOAL:g}x of the cruise: "
-              f"{verdict(slowest / cruise <= SPREAD_GOAL)} ({slowest / cruise:.1f}x)")
+              f"{verdict(slowest / cruise[0] <= SPREAD_GOAL)} ({slowest / cruise[0]:.1f}x); "
+              f"with no accuracy asked {max(row[4] for row in rows) / cruise[1]:.1f}x; "
+              f"budget run {max(row[5] for row in rows) / cruise[2]:.1f}x")
         benchmark = Path(folder) / "benchmark.toml"
         benchmark.write_text(BENCHMARK)
         report = Path(folder) / "report"

@@ -1,6 +1,7 @@
 """analyse, results.json and ``budget run``."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -157,3 +158,19 @@ def test_attitude_beyond_small_angles_is_flagged(gyro_bias, flagged):
     assert azimuth == pytest.approx(expected, rel=0.01)
     warned = any("small-angle" in w for w in analysis.results["warnings"])
     assert warned == flagged
+
+
+@pytest.mark.parametrize("name", ["uav-tactical-10min.toml", "uav-gnss-outage-60s.toml"])
+def test_a_looser_tolerance_reaches_the_propagation_and_holds(name):
+    # analyse(tolerance=) is the pieces' allowance, unaided and aided: at 1e-2 the sigmas
+    # move (the option arrives) but by less than 1e-2 of the default's (which are within
+    # 1e-4 of solve_ivp, test_propagation_property)
+    spec = load_spec(str(Path(__file__).resolve().parents[1] / "specs" / name))
+    default, loose = analyse(spec).results["sigma"], analyse(spec, tolerance=1e-2).results["sigma"]
+    worst = 0.0
+    for key, values in default.items():
+        values, other = np.array(values, dtype=float), np.array(loose[key], dtype=float)
+        nonzero = values > 0
+        worst = max(worst, float(np.max(np.abs(other[nonzero] - values[nonzero])
+                                        / values[nonzero], initial=0.0)))
+    assert 1e-6 < worst < 1e-2

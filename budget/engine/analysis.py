@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from budget.engine.budget import budget_of
-from budget.engine.covariance import MAX_STRETCH_TURN, Propagation, propagate
+from budget.engine.covariance import DEFAULT_TOLERANCE, MAX_STRETCH_TURN, Propagation, propagate
 from budget.engine.filter import aided_propagate, fix_times
 from budget.engine.limits import check_free_vertical, warnings_for
 from budget.engine.metrics import output_covariance, sigma_series
@@ -171,10 +171,13 @@ def nominal_trajectory(spec: Spec, step: float = TRAJECTORY_STEP) -> Trajectory:
     return trajectory
 
 
-def analyse(spec: Spec, advance: Advance | None = None) -> Analysis:
+def analyse(spec: Spec, advance: Advance | None = None,
+            tolerance: float = DEFAULT_TOLERANCE) -> Analysis:
     """Propagate, split by source and check the requirements of one spec.
 
-    advance : progress callback taking the fraction done [0..1].
+    advance : progress callback taking the fraction done [0..1]; tolerance : the largest
+    relative error of the state sigmas a constant-coefficient piece may cause [-]
+    (``budget.engine.covariance.constant_pieces``).
     """
     trajectory = nominal_trajectory(spec)
     model = build_model(spec, trajectory)
@@ -185,13 +188,15 @@ def analyse(spec: Spec, advance: Advance | None = None) -> Analysis:
         read = np.flatnonzero(np.any(C != 0, axis=(0, 1)))       # the states the outputs read
         C = C[..., read]
         propagation = propagate_model(model, times, share_times, advance=advance,
+                                      tolerance=tolerance,
                                       source_rows=lambda t: model.C_series(t)[:, :3],
                                       output_states=read)
         positions = propagation.source_P
     else:
         gnss = gnss_measurements(model, spec.aiding)
         model = gnss.model
-        propagation = propagate_aided(gnss, spec, times, share_times, advance=advance)
+        propagation = propagate_aided(gnss, spec, times, share_times, advance=advance,
+                                      tolerance=tolerance)
         positions = output_covariance(model.C_series(share_times)[:, None, :3],
                                       propagation.source_P)
         C = model.C_series(times)
