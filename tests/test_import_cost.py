@@ -81,11 +81,17 @@ turn_rate = "3 deg/s"
 def test_a_flight_loads_no_ode_integrator(tmp_path):
     """The nominal trajectory of straight legs and turns is integrated by collocation, so
     `budget run` of a flight loads neither scipy.integrate nor scipy.optimize, which it
-    imports (0.13 s of a 1 s command): they are for legs into the polar band."""
+    imports (0.13 s of a 1 s command): they are for legs into the polar band. Nor, on a
+    platform IMU, scipy.spatial (0.06 s), whose rotations only a strapdown IMU's body
+    attitude needs."""
     (tmp_path / "flight.toml").write_text(FLIGHT)
     code, modules = loaded(tmp_path, "run", "flight.toml")
     assert code == 0 and "budget.physics.trajectory" in modules
-    assert not {"scipy.integrate", "scipy.optimize"} & modules
+    assert not {"scipy.integrate", "scipy.optimize", "scipy.spatial"} & modules
+    strapdown = FLIGHT.replace("[imu.gyro]", '[imu]\nmechanisation = "strapdown"\n[imu.gyro]')
+    (tmp_path / "strapdown.toml").write_text(strapdown)
+    code, modules = loaded(tmp_path, "run", "strapdown.toml")
+    assert code == 0 and "scipy.spatial" in modules
 
 
 def test_help_loads_no_numpy(tmp_path):

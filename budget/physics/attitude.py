@@ -23,7 +23,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from budget.physics.earth import gravity, gravity_latitude_slope, radii
 from budget.physics.navigation import absolute_rate
@@ -140,6 +139,8 @@ class Arc:
         """Body-to-nav attitude (K, 3, 3) and the specific-force impulse density in body axes
         (K, 3) [m/s per unit s] at fractions s (K,) of the arc: f = theta x v(s) + dv, with
         v(s) = before + s (after - before). Their product integrates to ``nav_step``."""
+        from scipy.spatial.transform import Rotation  # 0.06 s of imports: strapdown only
+
         s = np.asarray(s, dtype=float)
         turn = Rotation.from_rotvec(s[:, None] * self.rotation).as_matrix()
         change = self.velocity_after - self.velocity_before
@@ -149,6 +150,8 @@ class Arc:
 
 def boundary_arcs(trajectory: Trajectory) -> tuple[Arc, ...]:
     """The attitude and velocity steps at segment boundaries inside the mission."""
+    from scipy.spatial.transform import Rotation
+
     times, steps = trajectory.velocity_steps()
     arcs = []
     for t, step in zip(times, steps):
