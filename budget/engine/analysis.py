@@ -175,9 +175,9 @@ def analyse(spec: Spec, advance: Advance | None = None,
             tolerance: float = DEFAULT_TOLERANCE) -> Analysis:
     """Propagate, split by source and check the requirements of one spec.
 
-    advance : progress callback taking the fraction done [0..1]; tolerance : the largest
-    relative error of the state sigmas a constant-coefficient piece may cause [-]
-    (``budget.engine.covariance.constant_pieces``).
+    advance : progress callback taking the fraction done [0..1]; tolerance : the relative
+    error of the state sigmas that the pieces' end errors may add up to in an hour, and an
+    interpolated output may take [-] (``budget.engine.covariance.constant_pieces``).
     """
     trajectory = nominal_trajectory(spec)
     model = build_model(spec, trajectory)

@@ -139,7 +139,7 @@ class Arc:
         """Body-to-nav attitude (K, 3, 3) and the specific-force impulse density in body axes
         (K, 3) [m/s per unit s] at fractions s (K,) of the arc: f = theta x v(s) + dv, with
         v(s) = before + s (after - before). Their product integrates to ``nav_step``."""
-        from scipy.spatial.transform import Rotation  # 0.06 s of imports: strapdown only
+        from scipy.spatial.transform import Rotation  # 0.06 s a platform analysis never needs
 
         s = np.asarray(s, dtype=float)
         turn = Rotation.from_rotvec(s[:, None] * self.rotation).as_matrix()
