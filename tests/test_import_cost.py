@@ -83,7 +83,7 @@ def test_a_flight_loads_no_ode_integrator(tmp_path):
     `budget run` of a flight loads neither scipy.integrate nor scipy.optimize, which it
     imports (0.13 s of a 1 s command): they are for legs into the polar band. Nor, on a
     platform IMU, scipy.spatial (0.06 s), whose rotations only a strapdown IMU's body
-    attitude needs."""
+    attitude and the boundary arcs of a validation need."""
     (tmp_path / "flight.toml").write_text(FLIGHT)
     code, modules = loaded(tmp_path, "run", "flight.toml")
     assert code == 0 and "budget.physics.trajectory" in modules
