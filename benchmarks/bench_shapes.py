@@ -108,7 +108,7 @@ def main() -> None:
                          median_time(lambda spec=spec: analyse(spec, tolerance=UNASKED)),
                          process("run", str(path), "--json", str(Path(folder) / "s.json"))))
         _, _, _, *cruise = rows[0]
-        print(f"\n{'':52s} {'analyse':>20s} {'no accuracy asked':>26s} {'budget run':>17s}")
+        print(f"\n{'':52s} {'analyse':>24s} {'no accuracy asked':>24s} {'budget run':>16s}")
         print(f"{'shape':44s} {'outputs':>7s} {'pieces':>7s} {'[s]':>6s} {'/ cruise':>9s} "
               f"{'pieces':>7s} {'[s]':>6s} {'/ cruise':>9s} {'[s]':>6s} {'/ cruise':>9s}")
         for name, outputs, (pieces, forced), *seconds in rows:
