@@ -23,20 +23,12 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from bench_propagation import SPEC  # noqa: E402
+from shapes import GNSS_FIXES, outage  # noqa: E402
 
 from budget.engine.analysis import analyse  # noqa: E402
 from budget.spec.loader import load_spec  # noqa: E402
 
-AIDING = """
-[aiding]
-rate = "1 Hz"
-position = "1.5 m"
-velocity = "0.05 m/s"
-position_markov = { sigma = "1 m", tau = "10 min" }
-[[aiding.outages]]
-start = "3 h"
-duration = "10 min"
-"""
+AIDING = GNSS_FIXES + outage("3 h", "10 min")
 
 
 def timed(function, *args):

@@ -10,8 +10,13 @@ the shape as a whole process (imports and results.json included, median of three
 user waits for, with its ratio to the cruise's. Then, as whole processes: ``budget run`` of
 the 4 h benchmark mission, ``budget report`` of specs/transport-nav-grade.toml, ``budget
 check specs/*.toml``, and ``budget run`` of a 24 h leg on a 1 s grid with its peak memory.
-Each row with a goal says whether it meets it. Run: ``python benchmarks/bench_shapes.py``
-(about two minutes).
+The strapdown GNSS-aided flight (``shapes.AIDED``: 13 680 fixes) has a table of its own:
+``analyse`` in the process and ``budget run`` as a whole process. Last, the 4 h cruise's
+``budget run`` with a second ``budget run`` looping beside it (two CI jobs on one 2-core
+machine), against the same run idle, side by side in alternating runs: with BLAS on one thread,
+as the tool runs it, and with ``BUDGET_BLAS_THREADS=2``, to show what threads cost on a busy
+core. Each row with a goal says whether it meets it. Run: ``python benchmarks/bench_shapes.py``
+(about four minutes).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from machine import machine  # noqa: E402
-from shapes import BENCHMARK, LONG_LEG, SHAPES  # noqa: E402
+from shapes import AIDED, BENCHMARK, LONG_LEG, SHAPES  # noqa: E402
 
 from budget.engine.analysis import analyse, propagate_model, time_grids  # noqa: E402
 from budget.engine.covariance import DEFAULT_TOLERANCE  # noqa: E402
@@ -38,7 +43,9 @@ ROOT = Path(__file__).resolve().parent.parent
 REPEATS = 3
 ANALYSE_GOAL = 1.0           # [s] every shape
 SPREAD_GOAL = 1.5            # slowest shape over straight cruise [-]
-PROCESS_GOALS = {"run": 1.5, "report": 4.0, "check": 5.0}   # [s]
+PROCESS_GOALS = {"run": 1.5, "report": 2.5, "check": 5.0}   # [s]
+AIDED_GOAL = 0.5             # [s] analyse of the aided flight
+LOADED_GOAL = 1.5            # budget run beside a second one, over the same run idle [-]
 UNASKED = 1e6
 """Tolerance that asks no accuracy of the pieces [-]: only the forced cuts remain."""
 
@@ -82,6 +89,27 @@ def process_peak(*args: str) -> tuple[float, float]:
 def process(*args: str) -> float:
     """Median wall time of ``budget ARGS`` as a new process [s]."""
     return process_peak(*args)[0]
+
+
+def beside_a_loop(path: Path, environment: dict[str, str], pairs: int = REPEATS) -> tuple[float, float]:
+    """Median wall time [s] of ``budget run PATH`` idle and with a second ``budget run PATH``
+    looping beside it, in alternating runs (idle, loaded, idle, ...), in ``environment``."""
+    command = [sys.executable, "-m", "budget", "run", str(path)]
+    loop = [sys.executable, "-c", "import subprocess, sys\nwhile True:\n"
+            "    subprocess.run(sys.argv[1:], capture_output=True)", *command]
+    idle, loaded = [], []
+    for _ in range(pairs):
+        for times, load in ((idle, False), (loaded, True)):
+            other = subprocess.Popen(loop, cwd=ROOT, env=environment) if load else None
+            if other:
+                time.sleep(1.0)                      # the loop's first run under way
+            start = time.perf_counter()
+            subprocess.run(command, cwd=ROOT, env=environment, capture_output=True, check=False)
+            times.append(time.perf_counter() - start)
+            if other:
+                other.kill()
+                other.wait()
+    return statistics.median(idle), statistics.median(loaded)
 
 
 def verdict(ok: bool) -> str:
@@ -135,6 +163,16 @@ def main() -> None:
                       process("check", *sorted(str(p.relative_to(ROOT))
                                                for p in (ROOT / "specs").glob("*.toml")))),
         }
+        aided = Path(folder) / "aided.toml"
+        aided.write_text(AIDED)
+        aided_spec = load_spec(str(aided))
+        aided_analysis = analyse(aided_spec)
+        aided_times = (median_time(lambda: analyse(aided_spec)),
+                       process("run", str(aided), "--json", str(Path(folder) / "a.json")))
+        cruise_path = paths[next(iter(paths))]
+        loaded = {label: beside_a_loop(cruise_path, {**os.environ, "BUDGET_BLAS_THREADS": threads})
+                  for label, threads in (("BLAS on 1 thread (the tool's default)", "1"),
+                                         ("BUDGET_BLAS_THREADS=2", "2"))}
         long_leg = Path(folder) / "long.toml"
         long_leg.write_text(LONG_LEG)
         long_time, long_peak = process_peak("run", str(long_leg), "--json",
@@ -145,6 +183,19 @@ def main() -> None:
               f"{verdict(seconds < PROCESS_GOALS[key])}")
     print(f"{'budget run (24 h leg, 1 s grid, 86 401 outputs)':52s} {long_time:9.2f} "
           f"{'':9s}  peak {long_peak:.0f} MiB")
+    fixes = aided_analysis.results["aiding"]["fixes"]
+    print(f"\n{'strapdown GNSS-aided benchmark mission (4 h)':52s} {'time [s]':>9s} {'goal [s]':>9s}")
+    print(f"{'analyse, ' + format(fixes, ',').replace(',', ' ') + ' fixes':52s} {aided_times[0]:9.2f} "
+          f"{AIDED_GOAL:9.1f}  {verdict(aided_times[0] < AIDED_GOAL)} "
+          f"({1e6 * aided_times[0] / fixes:.0f} us a fix)")
+    print(f"{'budget run, whole process':52s} {aided_times[1]:9.2f} {PROCESS_GOALS['run']:9.1f}  "
+          f"{verdict(aided_times[1] < PROCESS_GOALS['run'])}")
+    print(f"\n{'budget run of the 4 h cruise, median of 3 pairs':52s} {'idle [s]':>9s} "
+          f"{'loaded [s]':>10s} {'ratio':>6s}")
+    for label, (idle, busy) in loaded.items():
+        goal = (f"goal <= {LOADED_GOAL:g}: {verdict(busy / idle <= LOADED_GOAL)}"
+                if label.startswith("BLAS") else "")
+        print(f"{label:52s} {idle:9.2f} {busy:10.2f} {busy / idle:6.2f}  {goal}")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@ stationary one), every sensor term on every axis, a baro-inertial vertical chann
 
 ``SHAPES`` maps each shape's name to its spec (TOML text), in table order; ``BENCHMARK`` is
 the benchmark mission of ``bench_propagation.py`` (climb, cruise, turn, north-east leg,
-descent); ``LONG_LEG`` a day-long leg on a 1 s grid, for the memory a long grid takes.
+descent); ``AIDED`` the benchmark mission flown by a strapdown IMU on 1 Hz GNSS fixes with two
+outages; ``LONG_LEG`` a day-long leg on a 1 s grid, for the memory a long grid takes.
 """
 
 from __future__ import annotations
@@ -54,6 +55,15 @@ def _zigzag() -> list[str]:
     return segments
 
 
+def _holding() -> list[str]:
+    segments, heading = [], 0.0
+    for _ in range(80):                      # 80 x (120 s straight + 60 s turn of 180 deg) = 4 h
+        segments.append(_segment("120 s", "180 m/s", heading))
+        segments.append(_segment("60 s", "180 m/s", heading, turn_rate="3 deg/s"))
+        heading = (heading + 180.0) % 360.0
+    return segments
+
+
 SHAPES = {
     "straight cruise": _mission(
         "Straight cruise due east", "4 h", "1 s", ("48 deg", "11 deg", "10 km"),
@@ -77,11 +87,33 @@ SHAPES = {
     "climbing spiral": _mission(
         "Climbing spiral", "4 h", "1 s", ("45 deg", "10 deg", "500 m"),
         [_segment("4 h", "120 m/s", 0.0, turn_rate="1 deg/s", climb_rate="1 m/s")]),
+    "holding pattern at 65 N (80 laps, 3 deg/s turns)": _mission(
+        "Holding pattern at 65 N", "4 h", "1 s", ("65 deg", "25 deg", "6 km"), _holding()),
     "72 h stationary at 60 N, 60 s grid": _mission(
         "Stationary 72 h at 60 N", "72 h", "60 s", ("60 deg", "30 deg", "100 m"), []),
 }
 
 BENCHMARK = SHAPES["climb, cruise, turn, north-east leg, descent"]
+
+GNSS_FIXES = """
+[aiding]
+rate = "1 Hz"
+position = "1.5 m"
+velocity = "0.05 m/s"
+position_markov = { sigma = "1 m", tau = "10 min" }
+"""
+"""1 Hz GNSS position and velocity fixes on every axis with a Markov position error."""
+
+
+def outage(start: str, duration: str) -> str:
+    """An [[aiding.outages]] table."""
+    return f'[[aiding.outages]]\nstart = "{start}"\nduration = "{duration}"\n'
+
+
+AIDED = (BENCHMARK.replace("[imu.gyro]", '[imu]\nmechanisation = "strapdown"\n[imu.gyro]')
+         + GNSS_FIXES + outage("2 h", "10 min") + outage("3 h", "2 min"))
+"""The benchmark mission, strapdown, on 1 Hz position and velocity fixes on every axis with a
+Markov position error, losing GNSS for 10 min at 2 h and for 2 min at 3 h (13 680 fixes)."""
 
 LONG_LEG = _mission("A 24 h south-east leg", "24 h", "1 s", ("48 deg", "11 deg", "10 km"),
                     [_segment("24 h", "230 m/s", 100.0)])

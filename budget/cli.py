@@ -15,7 +15,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from budget import __version__
+from budget import __version__, blas
 from budget.errors import BAD_INPUT, INTERNAL_ERROR, OK, BudgetError
 
 EXAMPLES = """\
@@ -128,15 +128,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _one_blas_thread():
-    """BLAS limited to one thread: the matrices are small (tens of states), threads cost more
-    than they give. Imported here, not at the top, so that ``budget --help`` loads no numpy."""
-    import numpy  # noqa: F401  (loads BLAS first, so that threadpool_limits reaches it)
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1, user_api="blas")
-
-
 def main(argv: Sequence[str] | None = None, *, whole_process: bool = False) -> int:
     """Run the command line; return the exit code.
 
@@ -153,11 +144,14 @@ def main(argv: Sequence[str] | None = None, *, whole_process: bool = False) -> i
         parser.print_help(sys.stderr)
         return BAD_INPUT
     try:
-        with _one_blas_thread():
-            command = importlib.import_module(COMMANDS[args.command]).command
-            if whole_process:
-                gc.freeze()   # the modules just imported live as long as the process
-            return command(args)
+        try:
+            blas.hold_loaded()
+        except ValueError as problem:
+            raise BudgetError(str(problem)) from None
+        command = importlib.import_module(COMMANDS[args.command]).command
+        if whole_process:
+            gc.freeze()   # the modules just imported live as long as the process
+        return command(args)
     except BudgetError as error:
         print(f"budget: {error}", file=sys.stderr)
         return BAD_INPUT

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from budget.engine.metrics import cep50, drms
+from budget.ranking import ranked
 
 KINDS = {"bias": "bias", "markov": "markov", "arw": "noise", "vrw": "noise",
          "rate_random_walk": "noise", "random_walk": "noise",
@@ -21,6 +22,7 @@ KINDS = {"bias": "bias", "markov": "markov", "arw": "noise", "vrw": "noise",
 Gauss-Markov part "markov"); every alignment source is of kind "initial"."""
 
 GROUPS = ("gyro", "accel", "alignment", "baro")
+
 KIND_NAMES = ("bias", "markov", "noise", "initial")
 
 
@@ -109,7 +111,7 @@ def budget_of(names: tuple[str, ...], Y: np.ndarray, at: float) -> Budget:
     """The budget at one time from each source's north/east/up covariance Y (S, 3, 3) [m²]."""
     total = Y.sum(axis=0)
     shares = drms_shares(Y)
-    order = np.argsort(-shares, kind="stable")
+    order = ranked(shares, range(len(names)))
     rank = np.empty(len(names), dtype=int)
     rank[order] = np.arange(1, len(names) + 1)
     without = cep50(total[None, :2, :2] - Y[:, :2, :2])

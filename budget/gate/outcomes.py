@@ -24,6 +24,7 @@ from budget.engine.verdict import Verdict
 from budget.errors import BAD_INPUT, OK, REQUIREMENT_FAILED, BudgetError
 from budget.gate.baseline import Finding, percent_text, requirement_label
 from budget.gate.junit import Case, Suite
+from budget.ranking import ranked
 from budget.report import format as fmt
 from budget.spec.types import Requirement
 
@@ -95,9 +96,9 @@ def top_contributors(results: dict, requirement: Requirement, count: int = CONTR
     entry = budget_at(results, requirement.at)
     if entry is None:
         return ()
-    shares = sorted(((fmt.source_share(s, requirement.metric, entry.get("total", {})), s["name"])
-                     for s in entry["sources"]), key=lambda item: (-item[0], item[1]))
-    return tuple((name, share) for share, name in shares[:count])
+    shares = [fmt.source_share(s, requirement.metric, entry.get("total", {})) for s in entry["sources"]]
+    names = [s["name"] for s in entry["sources"]]
+    return tuple((names[i], shares[i]) for i in ranked(shares, names)[:count])
 
 
 def contributors_text(contributors: Sequence[tuple[str, float]]) -> str:

@@ -23,6 +23,7 @@ import numpy as np
 from budget.engine import allowable
 from budget.engine.budget import budget_at
 from budget.engine.verdict import Verdict
+from budget.ranking import ranked
 from budget.report import format as fmt
 from budget.report import terms
 from budget.spec.units import from_si
@@ -83,22 +84,22 @@ def _failing(spec, verdict: Verdict, budget) -> tuple[str, list[str], float]:
     total = terms.part(budget["total"])
     names = list(parts)
     scales = allowable.allowable_scales(metric, limit, total, [parts[n] for n in names])
-    best = max(range(len(names)), key=lambda i: (scales[i], -i), default=None)
+    best = ranked(scales, names)[0] if names else None
     if best is not None and scales[best] > 0.0:
         factor = math.sqrt(scales[best])
         return (f"{state}: to meet it, {names[best]} would have to improve "
                 f"×{fmt.significant(factor)}, {_from_to(spec, names[best], factor)}, everything "
                 f"else unchanged; no other single term needs less.", [names[best]], factor)
-    ranked = [name for name, _ in terms.shares(metric, budget)]
-    top = ranked[0]
+    largest = [name for name, _ in terms.shares(metric, budget)]
+    top = largest[0]
     without = allowable.metric_value(metric, total.plus(parts[top], -1.0))
     combined = allowable.Part(np.zeros((2, 2)), 0.0)
-    for count, name in enumerate(ranked, start=1):
+    for count, name in enumerate(largest, start=1):
         combined = combined.plus(parts[name])
         (scale,) = allowable.allowable_scales(metric, limit, total, [combined])
         if scale > 0.0:
             factor = math.sqrt(scale)
-            chosen = ranked[:count]
+            chosen = largest[:count]
             changes = "; ".join(f"{n} {_from_to(spec, n, factor)}" for n in chosen)
             return (f"{state}, and no single error term can meet it (even without {top} it "
                     f"would be {_in_unit(without, verdict)}): the {NUMBERS.get(count, count)} largest "

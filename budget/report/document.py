@@ -21,6 +21,7 @@ from budget import __version__
 from budget.engine.budget import budget_at, same_time
 from budget.engine.results import results_json_bytes
 from budget.engine.validation import validation_json_bytes
+from budget.ranking import ranked
 from budget.report import figures
 from budget.report import format as fmt
 from budget.report.answer import answer
@@ -56,7 +57,8 @@ def _budget_section(index: int, budget: Mapping, results: Mapping, verdicts: Seq
         "cep_without": fmt.length(s["cep50_without_m"]),
     } for s in sorted(budget["sources"], key=lambda s: (s["rank"], s["name"]))]
     groups = [{"name": g["name"], "share": fmt.percent(g["drms_share"])}
-              for g in sorted(budget["groups"], key=lambda g: (-g["drms_share"], g["name"]))]
+              for g in (budget["groups"][i] for i in ranked(
+                  [g["drms_share"] for g in budget["groups"]], [g["name"] for g in budget["groups"]]))]
     return {
         "id": f"budget-{index}",
         "title": title,

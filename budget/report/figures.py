@@ -25,6 +25,7 @@ from budget.characterise.allan import (  # noqa: E402
     model_avar,
 )
 from budget.parallel import StartedMap  # noqa: E402
+from budget.ranking import ranked  # noqa: E402
 from budget.report import twin_svg  # noqa: E402
 from budget.spec.units import DEG  # noqa: E402
 
@@ -300,10 +301,10 @@ def outages(results: Mapping) -> bytes:
 
 def top(items: Sequence[tuple[str, float]], count: int) -> list[tuple[str, float]]:
     """The ``count - 1`` largest items and the rest lumped as "others (n)", largest first."""
-    ranked = sorted(items, key=lambda item: (-item[1], item[0]))
-    if len(ranked) <= count:
-        return ranked
-    head, rest = ranked[:count - 1], ranked[count - 1:]
+    largest = [items[i] for i in ranked([v for _, v in items], [n for n, _ in items])]
+    if len(largest) <= count:
+        return largest
+    head, rest = largest[:count - 1], largest[count - 1:]
     return head + [(f"others ({len(rest)})", sum(v for _, v in rest))]
 
 

@@ -15,6 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from budget.engine import allowable
+from budget.ranking import ranked
 from budget.report import format as fmt
 from budget.spec.types import Spec
 from budget.spec.units import unit_of
@@ -66,7 +67,7 @@ def shares(metric: str, budget: Mapping) -> list[tuple[str, float]]:
     total = basis_variance(metric, part(budget["total"]))
     items = [(term, basis_variance(metric, p) / total if total > 0 else 0.0)
              for term, p in term_parts(budget).items()]
-    return sorted(items, key=lambda item: (-item[1], item[0]))
+    return [items[i] for i in ranked([v for _, v in items], [n for n, _ in items])]
 
 
 def written(spec: Spec, term: str) -> list[str]:
