@@ -7,7 +7,7 @@ at all. A term given as zero is present, with a zero contribution.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 Axes = tuple[float, float, float]
 
@@ -152,18 +152,26 @@ class Vertical:
     baro: Baro = field(default_factory=Baro)
 
 
+AID_KINDS = ("gnss", "odometer", "nhc", "zupt", "heading")
+"""The aid kinds, in the order they are listed and removed: GNSS (position, velocity and a
+dual-antenna heading), odometer, non-holonomic constraint, zero-velocity updates, heading."""
+
+
 @dataclass(frozen=True)
 class Outage:
-    """No GNSS fix in [start, end) [s]; ``rest`` when it lasts to the end of the mission.
+    """No fix of the aids it removes in [start, end) [s]; ``rest`` when it lasts to the end of
+    the mission.
 
-    resume [s]: the time of the first fix after it (k / rate at or after ``end``, at most the
-    mission's end): where its full drift shows, "outage N end".
+    aids : the aid kinds it removes (``AID_KINDS``; "gnss" by default).
+    resume [s]: the first time at or after ``end`` at which a removed aid has a fix again (at
+    most the mission's end): where its full drift shows, "outage N end".
     """
 
     start: float
     end: float
     resume: float
     rest: bool = False
+    aids: tuple[str, ...] = ("gnss",)
 
     @property
     def duration(self) -> float:
@@ -180,19 +188,107 @@ class GnssMarkov:
 
 
 @dataclass(frozen=True)
-class Aiding:
-    """Loosely coupled GNSS fixes at t = k / rate (k = 0, 1, ...), skipping outages.
-
-    rate [1/s]; position : white 1-sigma per fix (east, north, up) [m]; velocity : (east,
-    north, up) [m/s] or None; position_markov : GNSS Markov position error or None; outages in
-    time order.
-    """
+class Odometer:
+    """Forward speed along body x, (1 + k) v_x + w: rate [1/s], sigma of w [m/s], and the
+    scale factor k's 1 sigma [-] (a random constant, a filter state) or None."""
 
     rate: float
-    position: Axes
+    sigma: float
+    scale_factor: float | None = None
+
+
+@dataclass(frozen=True)
+class Nhc:
+    """Non-holonomic constraint: body y and z velocity measured as 0 + w; rate [1/s], sigma of
+    w on (y, z) [m/s]."""
+
+    rate: float
+    sigma: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Zupt:
+    """Zero-velocity updates at fix times strictly inside a standstill: velocity (east, north,
+    up) measured as 0 + w; rate [1/s], sigma of w (east, north, up) [m/s]."""
+
+    rate: float
+    sigma: Axes
+
+
+@dataclass(frozen=True)
+class HeadingMarkov:
+    """Time-correlated heading fix error (a local magnetic disturbance): sigma [rad], tau [s]."""
+
+    sigma: float
+    tau: float
+
+
+@dataclass(frozen=True)
+class Heading:
+    """Heading fixes: the vehicle's heading + Markov + w. source "magnetometer" (kept in GNSS
+    outages) or "gnss" (a dual antenna: an aid of the receiver, lost with it); rate [1/s];
+    sigma of w [rad]; markov or None."""
+
+    source: str
+    rate: float
+    sigma: float
+    markov: HeadingMarkov | None = None
+
+    @property
+    def kind(self) -> str:
+        """The aid kind that owns these fixes: "gnss" for a dual antenna, else "heading"."""
+        return "gnss" if self.source == "gnss" else "heading"
+
+
+@dataclass(frozen=True)
+class Aiding:
+    """The aids of an integrated system, each with its own fix grid t = k / rate from t = 0,
+    skipping the outages that remove it.
+
+    GNSS (loosely coupled): rate [1/s] and position, white 1 sigma per fix (east, north, up)
+    [m], both None when there is no receiver; velocity (east, north, up) [m/s] or None;
+    position_markov or None; lever_arm : the antenna from the IMU in body axes (x, y, z) [m]
+    or None; lever_arm_uncertainty : 1 sigma of that arm per body axis [m] (random constants,
+    filter states) or None. odometer, nhc, zupt, heading : the other aids, each None when
+    absent. outages in time order.
+    """
+
+    rate: float | None
+    position: Axes | None
     velocity: Axes | None = None
     position_markov: GnssMarkov | None = None
     outages: tuple[Outage, ...] = ()
+    lever_arm: Axes | None = None
+    lever_arm_uncertainty: Axes | None = None
+    odometer: Odometer | None = None
+    nhc: Nhc | None = None
+    zupt: Zupt | None = None
+    heading: Heading | None = None
+
+    @property
+    def gnss(self) -> bool:
+        """Whether there is a GNSS receiver (position fixes)."""
+        return self.rate is not None
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """The aid kinds present, in ``AID_KINDS`` order (a dual-antenna heading is "gnss")."""
+        present = {"gnss": self.gnss or (self.heading is not None and self.heading.kind == "gnss"),
+                   "odometer": self.odometer is not None, "nhc": self.nhc is not None,
+                   "zupt": self.zupt is not None,
+                   "heading": self.heading is not None and self.heading.kind == "heading"}
+        return tuple(kind for kind in AID_KINDS if present[kind])
+
+    def without(self, kind: str) -> Aiding:
+        """The same aiding with one aid kind removed ("gnss": the receiver, its dual-antenna
+        heading included; "heading": every heading fix). The outages stay as they are."""
+        if kind == "gnss":
+            heading = self.heading if self.heading is not None and self.heading.kind != "gnss" else None
+            return replace(self, rate=None, position=None, velocity=None, position_markov=None,
+                           lever_arm=None, lever_arm_uncertainty=None, heading=heading)
+        if kind == "heading":
+            return replace(self, heading=None)
+        return replace(self, **{kind: None})
 
 
 @dataclass(frozen=True)
