@@ -31,7 +31,7 @@ from machine import machine  # noqa: E402
 from shapes import BENCHMARK, LONG_LEG, SHAPES  # noqa: E402
 
 from budget.engine.analysis import analyse, propagate_model, time_grids  # noqa: E402
-from budget.engine.covariance import DEFAULT_TOLERANCE  # noqa: E402
+from budget.engine.pieces import DEFAULT_TOLERANCE  # noqa: E402
 from budget.spec.loader import load_spec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -125,8 +125,8 @@ def _toy_step(variation: float, turning: bool, start: float, end: float):
     Q = 0: the largest errors of Phi and Qd, each relative to its largest entry."""
     import types
 
-    from budget.engine.covariance import _G_POINTS, _magnus_pieces, sampled
     from budget.engine.filter import _Steps
+    from budget.engine.pieces import G_POINTS, magnus_pieces, sampled
 
     rng = np.random.default_rng(1)
     n, h = 4, 10.0
@@ -143,8 +143,8 @@ def _toy_step(variation: float, turning: bool, start: float, end: float):
         return np.cos(0.05 * at) * G0 + np.sin(0.05 * at) * G1 if turning else G0 + 0 * at
 
     samples = sampled(F_series, np.array([0.0]), np.array([h]))
-    g = sampled(G_series, np.array([0.0]), np.array([h]), _G_POINTS) if turning else None
-    piece = _magnus_pieces([(0.0, h)], samples, g)[0]
+    g = sampled(G_series, np.array([0.0]), np.array([h]), G_POINTS) if turning else None
+    piece = magnus_pieces([(0.0, h)], samples, g)[0]
     model = types.SimpleNamespace(F_series=F_series, Qc=Qc, G=G0, G_series=G_series,
                                   varies_G=turning, states=list(range(n)))
     steps = _Steps((piece,), model)

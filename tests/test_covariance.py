@@ -3,18 +3,10 @@
 import numpy as np
 import pytest
 
-from budget.engine.covariance import (
-    DEFAULT_TOLERANCE,
-    Piece,
-    check_covariance,
-    column_noises,
-    constant_pieces,
-    propagate,
-    propagate_ode,
-    stationary_variance,
-    unit_noises,
-    van_loan,
-)
+from budget.engine.covariance import check_covariance, propagate, propagate_ode, stationary_variance
+from budget.engine.piece_steps import column_noises
+from budget.engine.pieces import DEFAULT_TOLERANCE, Piece, constant_pieces
+from budget.engine.steps import unit_noises, van_loan
 
 
 def constant(F):
@@ -164,11 +156,11 @@ def test_sources_seen_through_rows_equal_the_full_matrices_seen_through_them(mon
     # a constant F over a long run of equal source steps takes the projected route (row
     # products only); a time-varying one the general route; both must give R P_s R' of the
     # full propagation, and the sources must add up to R P R'
-    from budget.engine import covariance
+    from budget.engine import sources
 
     runs = []
-    projected = covariance._project_source_run
-    monkeypatch.setattr(covariance, "_project_source_run",
+    projected = sources._project_source_run
+    monkeypatch.setattr(sources, "_project_source_run",
                         lambda *args: runs.append(len(args[4])) or projected(*args))
     rows = np.array([[1.0, 0.0, 0.0], [0.3, 0.0, 1.0]])
     times = np.arange(0.0, 7201.0, 30.0)
@@ -188,13 +180,13 @@ def test_sources_seen_through_rows_equal_the_full_matrices_seen_through_them(mon
 def test_a_subdivision_that_never_converges_stops_with_an_error(monkeypatch):
     # an error measure that never shrinks (every part fails at every level) would cut down to
     # the 1 ms floor in ever more parts; the level that would exceed the memory bound stops it
-    from budget.engine import covariance
+    from budget.engine import pieces
 
     def failing(samples, lengths, references, with_inner=True):
         return np.full(len(lengths), 1e6), np.zeros(len(lengths))
 
-    monkeypatch.setattr(covariance, "piece_errors", failing)
-    monkeypatch.setattr(covariance, "MAX_CANDIDATES", 5 * 9 * 8 * 5000)    # 5000 of 3 states
+    monkeypatch.setattr(pieces, "piece_errors", failing)
+    monkeypatch.setattr(pieces, "MAX_CANDIDATES", 5 * 9 * 8 * 5000)    # 5000 of 3 states
     with pytest.raises(RuntimeError, match="do not converge"):
         constant_pieces(schuler_toy, 0.0, 1800.0, interpolated=True)
 
@@ -238,7 +230,7 @@ def test_steps_inside_a_piece_are_exact_to_first_order_in_the_variation_of_F():
     from scipy.integrate import solve_ivp
     from scipy.linalg import expm
 
-    from budget.engine.covariance import _magnus_pieces, inner_step_maps, sampled
+    from budget.engine.pieces import inner_step_maps, magnus_pieces, sampled
 
     rng = np.random.default_rng(3)
     A, B = 0.004 * rng.normal(size=(2, 4, 4))
@@ -248,7 +240,7 @@ def test_steps_inside_a_piece_are_exact_to_first_order_in_the_variation_of_F():
         return A + np.sin(w * np.asarray(at))[:, None, None] * B
 
     samples = sampled(F_series, np.array([0.0]), np.array([h]))
-    piece = _magnus_pieces([(0.0, h)], samples)[0]
+    piece = magnus_pieces([(0.0, h)], samples)[0]
     for x in (0.25, 0.5, 0.8):
         exact = solve_ivp(lambda t, y: (F_series([t])[0] @ y.reshape(4, 4)).ravel(), (0.0, x * h),
                           np.eye(4).ravel(), rtol=1e-12, atol=1e-14).y[:, -1].reshape(4, 4)

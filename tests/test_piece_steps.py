@@ -77,7 +77,7 @@ def test_noise_error_estimate_follows_the_two_point_rule(turn):
     # The subdivision judges a turning noise by the two-point Gauss rule over a piece against
     # the rule over its halves; for a smooth noise that difference is 15/16 of the rule's own
     # error, which here comes from the integral itself (quad_vec).
-    from budget.engine.covariance import _G_POINTS, noise_errors
+    from budget.engine.pieces import G_POINTS, noise_errors
 
     length = 30.0
     rate = turn / length
@@ -93,6 +93,6 @@ def test_noise_error_estimate_follows_the_two_point_rule(turn):
     exact, _ = quad_vec(noise, 0.0, length, epsrel=1e-14, epsabs=0.0)
     gauss = 0.5 + np.array([-0.5, 0.5]) / np.sqrt(3.0)
     rule = 0.5 * length * sum(noise(x * length) for x in gauss)
-    g = np.array([G_at(x * length) for x in _G_POINTS])[None]
+    g = np.array([G_at(x * length) for x in G_POINTS])[None]
     estimate = noise_errors(g, Qc, np.array([length]), np.eye(3)[None, None])[0]
     assert estimate == pytest.approx(np.abs(rule - exact).max() / 2 * 15 / 16, rel=0.02)

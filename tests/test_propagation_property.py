@@ -186,22 +186,22 @@ def test_parts_the_probes_let_through_meet_the_allowance(tmp_path, monkeypatch):
     # stretches and references that call of ``constant_pieces`` used), meets it.
     import inspect
 
-    from budget.engine import covariance
+    from budget.engine import covariance, pieces
 
     judged_candidates: list[int] = []
     calls: list = []
-    judge_pieces, cut_pieces = covariance.piece_errors, covariance.constant_pieces
+    judge_pieces, cut_pieces = pieces.piece_errors, pieces.constant_pieces
 
     def counting(samples, lengths, references, with_inner=True):
         judged_candidates.append(len(lengths))
         return judge_pieces(samples, lengths, references, with_inner)
 
     def capturing(*args, **options):
-        pieces = cut_pieces(*args, **options)
+        cut = cut_pieces(*args, **options)
         bound = inspect.signature(cut_pieces).bind(*args, **options)
         bound.apply_defaults()
-        calls.append((bound.arguments, pieces))
-        return pieces
+        calls.append((bound.arguments, cut))
+        return cut
 
     for name, (latitude, duration, step, segments) in SHAPES.items():
         path = tmp_path / "shape.toml"
@@ -213,24 +213,25 @@ def test_parts_the_probes_let_through_meet_the_allowance(tmp_path, monkeypatch):
         times, share_times, _ = time_grids(spec)
         judged_candidates.clear()
         calls.clear()
-        monkeypatch.setattr(covariance, "piece_errors", counting)
+        monkeypatch.setattr(pieces, "piece_errors", counting)
+        # mission_pieces, in the entry, is where the subdivision is called from
         monkeypatch.setattr(covariance, "constant_pieces", capturing)
         propagate_model(model, times, share_times)
-        monkeypatch.setattr(covariance, "piece_errors", judge_pieces)
+        monkeypatch.setattr(pieces, "piece_errors", judge_pieces)
         monkeypatch.setattr(covariance, "constant_pieces", cut_pieces)
-        (used, pieces), = calls
-        varying = [p for p in pieces if p.samples is not None]
+        (used, cut), = calls
+        varying = [p for p in cut if p.samples is not None]
         if name == "spiral":
             assert sum(judged_candidates) < 0.6 * len(varying)     # many parts unjudged
-        bounds = covariance.stretches(used["start"], used["end"], used["breakpoints"],
-                                      used["max_piece"], used["grid"])
+        bounds = pieces.stretches(used["start"], used["end"], used["breakpoints"],
+                                  used["max_piece"], used["grid"])
         references = used["references"](bounds)
         starts = np.array([p.start for p in varying])
         lengths = np.array([p.end - p.start for p in varying])
         stretch = np.searchsorted(bounds[:, 0], starts, side="right") - 1
         errors, _ = judge_pieces(np.array([p.samples for p in varying]), lengths,
                                  references[stretch], False)
-        allowance = used["tolerance"] * lengths / covariance.HORIZON
+        allowance = used["tolerance"] * lengths / pieces.HORIZON
         assert np.all(errors <= allowance), f"{name}: {np.max(errors / allowance):.3f}"
 
 

@@ -11,10 +11,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from budget.engine.budget import budget_of
-from budget.engine.covariance import DEFAULT_TOLERANCE, MAX_STRETCH_TURN, Propagation, propagate
+from budget.engine.covariance import Propagation, propagate
 from budget.engine.filter import aided_propagate, fix_times
 from budget.engine.limits import check_free_vertical, warnings_for
 from budget.engine.metrics import output_covariance, sigma_series
+from budget.engine.pieces import DEFAULT_TOLERANCE, MAX_STRETCH_TURN
 from budget.engine.results import results_dict
 from budget.engine.verdict import Verdict, evaluate
 from budget.errors import SpecError
@@ -177,7 +178,7 @@ def analyse(spec: Spec, advance: Advance | None = None,
 
     advance : progress callback taking the fraction done [0..1]; tolerance : the relative
     error of the state sigmas that the pieces' end errors may add up to in an hour, and an
-    interpolated output may take [-] (``budget.engine.covariance.constant_pieces``).
+    interpolated output may take [-] (``budget.engine.pieces.constant_pieces``).
     """
     trajectory = nominal_trajectory(spec)
     model = build_model(spec, trajectory)

@@ -1,10 +1,10 @@
 """GNSS-aided covariance analysis: an error-state Kalman filter, covariance only.
 
 Between fixes the covariance of the spec's own error model is propagated exactly over steps of
-constant coefficients (the pieces and step exponentials of ``budget.engine.covariance``): P <-
-Phi P Phi' + Qd. At each fix (t = k / rate outside the outages) the gain K = P H' (H P H' + R)^-1
-updates it in Joseph form, P <- (I - K H) P (I - K H)' + K R K', valid for any gain and so kept
-symmetric and positive.
+constant coefficients (the pieces of ``budget.engine.pieces``, the steps of
+``budget.engine.steps``): P <- Phi P Phi' + Qd. At each fix (t = k / rate outside the outages)
+the gain K = P H' (H P H' + R)^-1 updates it in Joseph form, P <- (I - K H) P (I - K H)' +
+K R K', valid for any gain and so kept symmetric and positive.
 
 The budget stays additive: the gains are those of the total, and every source's covariance P_s
 goes through the same closed loop, P_s <- (I - K H) P_s (I - K H)' + K R_s K' at a fix and
@@ -24,21 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm, lapack
 
-from budget.engine.covariance import (
-    DEFAULT_TOLERANCE,
-    MAX_PIECE,
-    MAX_STEP,
-    Propagation,
-    check_covariance,
-    drift,
-    inner_step_maps,
-    mission_pieces,
-    sampled,
-    sandwich,
-    turning_pieces,
-)
+from budget.engine.covariance import Propagation, check_covariance, mission_pieces
 from budget.engine.filter_references import filter_references
 from budget.engine.piece_steps import node_transports
+from budget.engine.pieces import DEFAULT_TOLERANCE, MAX_PIECE, drift, inner_step_maps, sampled
+from budget.engine.steps import MAX_STEP, sandwich, turning_pieces
 from budget.model.aiding import GnssMeasurements
 from budget.progress import Advance
 from budget.spec.types import Aiding

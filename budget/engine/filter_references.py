@@ -1,7 +1,7 @@
 """The covariances the aided filter's pieces are judged against: a coarse run of the filter.
 
 The subdivision judges a piece's errors relative to typical covariances of its stretch
-(``budget.engine.covariance.piece_errors``). Without aiding a coarse propagation of P0
+(``budget.engine.pieces.piece_errors``). Without aiding a coarse propagation of P0
 serves; with fixes the filter's P is far smaller in the states the fixes observe (a position
 sigma of metres, not kilometres), and an error that couples a velocity into that position
 weighs as much more as the position sigma is smaller. Judged against the unaided P, pieces
@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-from budget.engine.covariance import FSeries, References, coarse_step
+from budget.engine.pieces import FSeries, References
+from budget.engine.steps import coarse_step
 
 LEAP = 32
 """Most equally spaced fixes the coarse run extrapolates over at once [fixes]."""

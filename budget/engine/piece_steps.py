@@ -115,6 +115,22 @@ def node_transports(F: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarra
     return step.phi, step.responses, _node_fractions(len(step.responses) // len(NODES))
 
 
+def column_noises(F: np.ndarray, columns: np.ndarray, dt: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Transition and the discrete noise of each rank-one input, by quadrature.
+
+    Qd_j = int_0^dt expm(F s) L_j L_j' expm(F s)' ds for the columns L_j (k, n), the same
+    integral as the Van Loan step of the noise L_j L_j', from the exponentials of the
+    balanced F at Gauss-Legendre nodes (instead of k exponentials of size 2n): one piece of
+    ``piece_steps``.
+
+    Returns Phi (n, n) and Qd (k, n, n).
+    """
+    step = piece_steps(np.asarray(F, dtype=float)[None], np.asarray(columns, dtype=float)[None],
+                       np.array([float(dt)]))[0]
+    return step.phi, step.unit_noises()
+
+
 def _node_fractions(parts: int) -> np.ndarray:
     """Where the nodes of a piece of ``parts`` equal parts lie, as fractions of it from its
     start (parts * nodes,): part q counted back from the end, its nodes u back from its end."""
