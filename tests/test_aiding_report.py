@@ -12,9 +12,10 @@ from test_report_parse import cells, parse
 
 from budget.commands.compare import analyse_candidates, calibrated_bias_warning
 from budget.engine.analysis import analyse
+from budget.gate import format as fmt
 from budget.report import document as report
 from budget.report import figures
-from budget.report import format as fmt
+from budget.report import format as phrases
 from budget.report import render as report_render
 from budget.spec import catalog
 from budget.spec.loader import load_spec, parse_imu_file
@@ -50,9 +51,9 @@ def test_section_follows_the_growth_and_shows_the_outage_table(car):
     for row, outage in zip(rows, outages):
         number, start, length, at10, at30, at60, at120, end, top = cells(row)
         assert start == fmt.duration(outage["start_s"]) and length == "30 s"
-        assert at10 == fmt.length(outage["drms_m"]["10"])
+        assert at10 == phrases.length(outage["drms_m"]["10"])
         assert (at30, at60, at120) == ("–", "–", "–")       # not shorter than the outage
-        assert end == fmt.length(outage["drms_m"]["end"])
+        assert end == phrases.length(outage["drms_m"]["end"])
     section = page.find("section", id="aiding").text()
     assert "not a what-if" in section and "removing one source would change the gains" in section
     assert "figures/outages.svg" in files

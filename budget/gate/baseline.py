@@ -24,7 +24,7 @@ from pathlib import Path
 from budget.engine.budget import budget_at, same_time
 from budget.engine.verdict import Verdict
 from budget.errors import BudgetError
-from budget.report import format as fmt
+from budget.gate import format as fmt
 from budget.spec.units import from_si
 
 SIGNIFICANT_SHARE = 0.01

@@ -22,9 +22,9 @@ from budget import __version__
 from budget.engine.budget import budget_at
 from budget.engine.verdict import Verdict
 from budget.errors import BAD_INPUT, OK, REQUIREMENT_FAILED, BudgetError
+from budget.gate import format as fmt
 from budget.gate.baseline import Finding, percent_text, requirement_label
 from budget.gate.junit import Case, Suite
-from budget.report import format as fmt
 from budget.spec.types import Requirement
 
 CONTRIBUTORS = 3

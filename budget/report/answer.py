@@ -23,7 +23,7 @@ import numpy as np
 from budget.engine import allowable
 from budget.engine.budget import budget_at
 from budget.engine.verdict import Verdict
-from budget.report import format as fmt
+from budget.gate import format as fmt
 from budget.report import terms
 from budget.spec.units import from_si
 

@@ -21,9 +21,10 @@ import numpy as np
 from budget import __version__
 from budget.engine import allowable
 from budget.engine.budget import budget_at
+from budget.gate import format as fmt
 from budget.report import figures
-from budget.report import format as fmt
 from budget.report import terms as terms_
+from budget.report.format import VERTICAL_MODES, mission_line
 from budget.report.render import Templates, assets, pdf
 from budget.spec.types import Imu, Spec
 from budget.spec.units import from_si
@@ -142,7 +143,7 @@ def context(candidates: Sequence[Candidate], generated: str, command_line: str) 
                     f"best: {winners[0]}." if winners else
                     f"None of the {len(candidates)} candidates meets every requirement."),
         "overall_css": "pass" if winners else "fail",
-        "mission": fmt.mission_line(spec),
+        "mission": mission_line(spec),
         "ranking": [{
             "rank": str(rank + 1), "candidate": c.label, "origin": c.origin,
             "met": f"{sum(v.passed for v in c.analysis.verdicts)} of "
@@ -161,7 +162,7 @@ def context(candidates: Sequence[Candidate], generated: str, command_line: str) 
         "warnings": sorted({f"{c.label}: {w}" for c in candidates
                             for w in c.analysis.results.get("warnings", [])}),
         "states": [],
-        "vertical_mode": fmt.VERTICAL_MODES.get(spec.vertical.mode, spec.vertical.mode),
+        "vertical_mode": VERTICAL_MODES.get(spec.vertical.mode, spec.vertical.mode),
         "tool_version": __version__,
         "spec_name": Path(spec.path).name,
         "spec_sha256": spec.sha256,

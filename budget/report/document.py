@@ -21,9 +21,10 @@ from budget import __version__
 from budget.engine.budget import budget_at, same_time
 from budget.engine.results import results_json_bytes
 from budget.engine.validation import validation_json_bytes
+from budget.gate import format as fmt
 from budget.report import figures
-from budget.report import format as fmt
 from budget.report.answer import answer
+from budget.report.format import VERTICAL_MODES, imu_line, length, mission_line, source_label
 from budget.report.templates import Templates, assets
 from budget.report.validation import figure_jobs as validation_jobs
 from budget.report.validation import section as validation_section
@@ -49,11 +50,11 @@ def _budget_section(index: int, budget: Mapping, results: Mapping, verdicts: Seq
     total = budget["total"]
     sources = [{
         "rank": str(s["rank"]),
-        "name": fmt.source_label(s["name"], results.get("mechanisation", "platform")),
+        "name": source_label(s["name"], results.get("mechanisation", "platform")),
         "group": s["group"],
         "share": fmt.percent(s["drms_share"]),
-        "sigma": fmt.length(s["equivalent_sigma_m"]),
-        "cep_without": fmt.length(s["cep50_without_m"]),
+        "sigma": length(s["equivalent_sigma_m"]),
+        "cep_without": length(s["cep50_without_m"]),
     } for s in sorted(budget["sources"], key=lambda s: (s["rank"], s["name"]))]
     groups = [{"name": g["name"], "share": fmt.percent(g["drms_share"])}
               for g in sorted(budget["groups"], key=lambda g: (-g["drms_share"], g["name"]))]
@@ -64,10 +65,10 @@ def _budget_section(index: int, budget: Mapping, results: Mapping, verdicts: Seq
         "figure": f"figures/budget-{index}.svg",
         "rows": sources,
         "groups": groups,
-        "total": {"drms": fmt.length(total["drms_m"]), "cep50": fmt.length(total["cep50_m"]),
-                  "north": fmt.length(total["north_var_m2"] ** 0.5),
-                  "east": fmt.length(total["east_var_m2"] ** 0.5),
-                  "up": fmt.length(total["up_var_m2"] ** 0.5)},
+        "total": {"drms": length(total["drms_m"]), "cep50": length(total["cep50_m"]),
+                  "north": length(total["north_var_m2"] ** 0.5),
+                  "east": length(total["east_var_m2"] ** 0.5),
+                  "up": length(total["up_var_m2"] ** 0.5)},
     }
 
 
@@ -159,12 +160,12 @@ def aiding_section(spec, results: Mapping) -> dict:
             "number": str(number), "start": fmt.duration(outage["start_s"]),
             "length": "to the end" if outage["rest"] else
             fmt.duration(outage["end_s"] - outage["start_s"]),
-            "cells": [fmt.length(drms[k]) if k in drms else "–" for k in OUTAGE_KEYS],
-            "end": fmt.length(drms["end"]),
+            "cells": [length(drms[k]) if k in drms else "–" for k in OUTAGE_KEYS],
+            "end": length(drms["end"]),
             "top": [f"{s['name']} {fmt.percent(s['drms_share'])}" for s in top]})
     axes = "" if len(set(aiding.position)) == 1 else " (east, north, up)"
     fixes = (f"GNSS position fixes at {aiding.rate:g} Hz, "
-             f"{' / '.join(fmt.length(v) for v in sorted(set(aiding.position)))}{axes} 1σ")
+             f"{' / '.join(length(v) for v in sorted(set(aiding.position)))}{axes} 1σ")
     if aiding.velocity is not None:
         fixes += f", velocity {' / '.join(f'{v:.3g} m/s' for v in sorted(set(aiding.velocity)))}"
     if aiding.position_markov is not None:
@@ -235,8 +236,8 @@ def context(analysis, generated: str, validation: Mapping | None = None) -> dict
         "overall_css": "fail" if failed else "pass",
         "requirements": rows,
         "answer": first_page,
-        "mission": fmt.mission_line(spec),
-        "imu": fmt.imu_line(spec),
+        "mission": mission_line(spec),
+        "imu": imu_line(spec),
         "warnings": list(results.get("warnings", [])),
         "inputs": [{"key": i.key, "written": i.written, "si": i.si, "origin": i.origin}
                    for i in spec.inputs],
@@ -244,8 +245,8 @@ def context(analysis, generated: str, validation: Mapping | None = None) -> dict
         "budgets": [_budget_section(i, b, results, verdicts)
                     for i, b in enumerate(results["budgets"])],
         "states": _state_rows(analysis.model),
-        "vertical_mode": fmt.VERTICAL_MODES.get(results.get("vertical_mode", spec.vertical.mode),
-                                                spec.vertical.mode),
+        "vertical_mode": VERTICAL_MODES.get(results.get("vertical_mode", spec.vertical.mode),
+                                            spec.vertical.mode),
         "tool_version": results.get("tool_version", __version__),
         "spec_name": spec_name,
         "spec_sha256": spec.sha256,

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from budget.engine import allowable
-from budget.report import format as fmt
+from budget.gate import format as fmt
 from budget.spec.types import Spec
 from budget.spec.units import unit_of
 

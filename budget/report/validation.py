@@ -12,8 +12,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from budget.engine.validation import CHANNEL_LABELS, verdict
+from budget.gate import format as fmt
 from budget.report import figures
-from budget.report import format as fmt
 
 
 def section(results: Mapping) -> dict:
