@@ -15,8 +15,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from budget.engine import allowable
+from budget.gate import format as fmt
 from budget.ranking import ranked
-from budget.report import format as fmt
 from budget.spec.types import Spec
 from budget.spec.units import unit_of
 
