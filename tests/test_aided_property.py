@@ -18,9 +18,8 @@ from test_aided_turns import kalman_loop
 from test_propagation_property import GENERATED_STRAPDOWN, PLATFORM_KINDS, SENSORS, missions
 
 from budget.engine.analysis import build_model, nominal_trajectory, propagate_aided, time_grids
-from budget.engine.filter import fix_times
 from budget.errors import SpecError
-from budget.model.aiding import gnss_measurements
+from budget.model.aiding import measurements
 from budget.spec.loader import load_spec
 
 COMPARED = 40
@@ -52,14 +51,14 @@ def aided_error(tmp_path, text: str) -> float:
     try:
         spec = load_spec(str(path))
         trajectory = nominal_trajectory(spec)
-        gnss = gnss_measurements(build_model(spec, trajectory), spec.aiding)
+        gnss = measurements(build_model(spec, trajectory), spec.aiding)
     except SpecError:
         assume(False)
     times, share_times, _ = time_grids(spec)
-    result = propagate_aided(gnss, spec, times, share_times)
+    result = propagate_aided(gnss, times, share_times)
     chosen = np.unique(np.r_[np.arange(0, len(times), max(1, len(times) // COMPARED)),
                              len(times) - 1])
-    reference = kalman_loop(gnss, times[chosen], fix_times(spec.aiding, spec.mission.duration),
+    reference = kalman_loop(gnss, times[chosen], gnss.fixes,
                             np.asarray(trajectory.segment_times))
     expected = np.sqrt(np.diagonal(reference, axis1=1, axis2=2))[1:]
     got = np.sqrt(np.clip(np.diagonal(result.P[chosen], axis1=1, axis2=2), 0.0, None))[1:]

@@ -13,8 +13,7 @@ from scipy.integrate import solve_ivp
 from test_propagation_property import GENERATED_STRAPDOWN
 
 from budget.engine.analysis import build_model, nominal_trajectory, propagate_aided, time_grids
-from budget.engine.filter import fix_times
-from budget.model.aiding import gnss_measurements
+from budget.model.aiding import measurements
 from budget.spec.loader import load_spec
 
 
@@ -71,11 +70,11 @@ def test_aided_orbit_with_noises_unequal_per_axis_follows_a_kalman_loop(tmp_path
                     + GENERATED_STRAPDOWN +
                     '[aiding]\nrate = "1 Hz"\nposition = "1.5 m"\nvelocity = "0.05 m/s"\n')
     spec = load_spec(str(path))
-    gnss = gnss_measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding)
+    gnss = measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding)
     assert gnss.model.varies_G
     times, share_times, _ = time_grids(spec)
-    result = propagate_aided(gnss, spec, times, share_times)
-    reference = kalman_loop(gnss, times, fix_times(spec.aiding, spec.mission.duration))
+    result = propagate_aided(gnss, times, share_times)
+    reference = kalman_loop(gnss, times, gnss.fixes)
     expected = np.sqrt(np.diagonal(reference, axis1=1, axis2=2))[1:]
     got = np.sqrt(np.clip(np.diagonal(result.P, axis1=1, axis2=2), 0.0, None))[1:]
     reached = expected > 1e-9 * expected.max(axis=0, keepdims=True)
@@ -103,10 +102,10 @@ def test_outputs_and_fixes_inside_pieces_follow_a_kalman_loop(tmp_path):
                     'outages = [{ start = "40 s", duration = "30 s" }]\n')
     spec = load_spec(str(path))
     trajectory = nominal_trajectory(spec)
-    gnss = gnss_measurements(build_model(spec, trajectory), spec.aiding)
+    gnss = measurements(build_model(spec, trajectory), spec.aiding)
     times, share_times, _ = time_grids(spec)
-    result = propagate_aided(gnss, spec, times, share_times)
-    fixes = fix_times(spec.aiding, spec.mission.duration)
+    result = propagate_aided(gnss, times, share_times)
+    fixes = gnss.fixes
     inside = [p for p in result.pieces
               if np.any((fixes > p.start) & (fixes < p.end)) and p.D.any()]
     assert inside, "no fix falls inside a piece whose F varies: the case tests nothing"

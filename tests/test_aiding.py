@@ -23,8 +23,8 @@ from scipy.stats import chi2
 
 from budget.engine.analysis import analyse, nominal_trajectory, propagate_aided, time_grids
 from budget.engine.covariance import covariance_references
-from budget.engine.filter import Trace, aided_propagate, fix_times
-from budget.model.aiding import gnss_measurements
+from budget.engine.filter import Trace, aided_propagate
+from budget.model.aiding import measurements
 from budget.model.core import ALT, VU
 from budget.model.platform import build_model
 from budget.spec.loader import parse_spec
@@ -47,10 +47,10 @@ def make_spec(segments=(), imu=TACTICAL, aiding=None, duration="10 min", mode="r
 
 def aided(spec):
     """The aided model and its propagation on the spec's grids, with the discrete trace."""
-    gnss = gnss_measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding)
+    gnss = measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding)
     times, share_times, _ = time_grids(spec)
     trace = Trace([])
-    return gnss, propagate_aided(gnss, spec, times, share_times, trace=trace), trace
+    return gnss, propagate_aided(gnss, times, share_times, trace=trace), trace
 
 
 FLIGHT = [{"duration": "2 min", "speed": "40 m/s", "heading": "10 deg", "climb_rate": "2 m/s"},
@@ -238,10 +238,10 @@ def test_outage_drift_grows_as_t2_and_t3():
                      alignment={"position": "2 m"},
                      aiding={"rate": "1 Hz", "position": "1.5 m",
                              "outages": [{"start": "20 s", "duration": "rest"}]})
-    gnss = gnss_measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding)
+    gnss = measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding)
     offsets = np.array([120.0, 240.0])
     times = np.unique(np.concatenate([np.arange(0.0, 601.0, 10.0), 20.0 + offsets]))
-    propagation = aided_propagate(gnss, fix_times(spec.aiding, 600.0), times, times)
+    propagation = aided_propagate(gnss, times, times)
     k = np.searchsorted(times, 20.0 + offsets)
     C = gnss.model.C_series(times[k])[:, :2]
     names = [s.name for s in gnss.model.sources]
@@ -286,9 +286,9 @@ def test_filter_references_leap_only_where_the_covariance_changes_slowly(monkeyp
     spec = make_spec([{"duration": "20 min", "speed": "60 m/s", "heading": "30 deg"}],
                      duration="20 min", aiding={"rate": "1 Hz", "position": "1.5 m",
                                                 "velocity": "0.1 m/s"})
-    gnss = gnss_measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding)
+    gnss = measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding)
     model = gnss.model
-    fixes = fix_times(spec.aiding, spec.mission.duration)
+    fixes = gnss.fixes
     bounds = np.array([[0.0, 100.0], [100.0, 700.0], [700.0, 1200.0]])
     noise = model.G @ model.Qc @ model.G.T
 

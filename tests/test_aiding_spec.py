@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from budget.cli import main
-from budget.engine.filter import fix_times
+from budget.engine.analysis import nominal_trajectory
+from budget.model.aiding import fix_times
 from budget.spec.loader import load_spec
 
 AIDED = """\
@@ -86,7 +87,7 @@ def test_an_aided_spec_reads_in_time_order(tmp_path):
     assert (first.start, first.end, first.resume) == (120.0, 180.5, 181.0)  # numbered in time
     assert (second.start, second.end, second.resume) == (300.0, 330.0, 330.0)
     assert spec.requirements[0].at == 140.0                     # outage 1 + 20 s
-    fixes = fix_times(spec.aiding, spec.mission.duration)
+    fixes = fix_times(spec.aiding, nominal_trajectory(spec))
     expected = [t for t in range(600) if not (120 <= t < 180.5 or 300 <= t < 330)]
     np.testing.assert_array_equal(fixes, expected)               # the grid does not shift
 
@@ -108,7 +109,7 @@ def test_rest_outage_and_end_requirement(tmp_path):
     spec = load_spec(path)
     assert spec.aiding.outages[1].rest and spec.aiding.outages[1].end == 600.0
     assert spec.requirements[0].at == 600.0
-    assert fix_times(spec.aiding, 600.0).max() == 299.0          # no fix after the rest begins
+    assert fix_times(spec.aiding, nominal_trajectory(spec)).max() == 299.0   # none once the rest begins
 
 
 @pytest.mark.parametrize("case, old, new, key, words", BROKEN, ids=[b[0] for b in BROKEN])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from budget.engine.analysis import OUTAGE_OFFSETS, Analysis, analyse
 from budget.engine.results import results_json_bytes
+from budget.engine.verdict import evaluate
 from budget.files import write_atomic
 
 
@@ -29,6 +30,9 @@ def summary(analysis: Analysis, top: int = 5) -> str:
     if analysis.results.get("outages"):
         lines += ["", "horizontal DRMS into each GNSS outage [m]"]
         lines += _table(outage_rows(analysis.results))
+    if analysis.results.get("aid_value"):
+        lines += ["", "what each aid buys: the analysis again without it"]
+        lines += _table(aid_rows(analysis))
     lines += [f"warning: {w}" for w in analysis.results["warnings"]]
     return "\n".join(lines)
 
@@ -43,6 +47,28 @@ def outage_rows(results: dict) -> list[tuple[str, ...]]:
         rows.append((str(number), f"{outage['start_s']:g} s",
                      *(f"{drms[k]:.4g}" if k in drms else "-" for k in keys),
                      f"{drms['end']:.4g} ({outage['end_s'] - outage['start_s']:g} s)"))
+    return rows
+
+
+def aid_rows(analysis: Analysis) -> list[tuple[str, ...]]:
+    """The aid-value table: with every aid, then without each kind; each requirement's value
+    and verdict, and each outage's end DRMS [m]."""
+    verdicts, outages = analysis.verdicts, analysis.results["outages"]
+    header = ("without", *(f"{v.requirement.metric} {v.requirement.at_text}" for v in verdicts),
+              *(f"outage {n} end" for n in range(1, len(outages) + 1)))
+
+    def cells(values, passes, ends):
+        shown = [evaluate(v.requirement, value) for v, value in zip(verdicts, values)]
+        return (*(f"{s.value_shown} {s.unit} {'pass' if ok else 'FAIL'}"
+                  for s, ok in zip(shown, passes)), *(f"{end:.4g} m" for end in ends))
+
+    rows = [header, ("(all aids)", *cells([v.value for v in verdicts],
+                                          [v.passed for v in verdicts],
+                                          [o["drms_m"]["end"] for o in outages]))]
+    for entry in analysis.results["aid_value"]:
+        rows.append((entry["without"], *cells([r["value"] for r in entry["requirements"]],
+                                              [r["pass"] for r in entry["requirements"]],
+                                              [o["drms_m"]["end"] for o in entry["outages"]])))
     return rows
 
 

@@ -6,13 +6,14 @@ results.json content of ``budget.engine.results``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 
 from budget.engine.budget import budget_of
 from budget.engine.covariance import Propagation, propagate
-from budget.engine.filter import aided_propagate, fix_times
+from budget.engine.filter import aided_propagate
 from budget.engine.limits import check_free_vertical, warnings_for
 from budget.engine.metrics import output_covariance, sigma_series
 from budget.engine.pieces import DEFAULT_TOLERANCE, MAX_STRETCH_TURN
@@ -20,8 +21,9 @@ from budget.engine.results import results_dict
 from budget.engine.verdict import Verdict, evaluate
 from budget.errors import SpecError
 from budget.model import platform, strapdown
-from budget.model.aiding import GnssMeasurements, gnss_measurements
+from budget.model.aiding import Measurements, measurements
 from budget.model.error_model import ErrorModel
+from budget.parallel import ordered_map
 from budget.physics.trajectory import Trajectory, build_trajectory
 from budget.progress import Advance
 from budget.spec.loader import MAX_LATITUDE, MAX_LATITUDE_DEG
@@ -106,34 +108,39 @@ def build_model(spec: Spec, trajectory: Trajectory) -> ErrorModel:
     return platform.build_model(spec, trajectory)
 
 
-def free_span(spec: Spec) -> float | None:
-    """The longest stretch without a GNSS fix [s] (up fixes hold a free vertical channel), or
-    None without [aiding]."""
-    if spec.aiding is None:
-        return None
-    fixes = fix_times(spec.aiding, spec.mission.duration)
-    edges = np.concatenate([[0.0], fixes, [spec.mission.duration]])
-    return float(np.max(np.diff(edges)))
+VERTICAL_ROWS = ("position.up", "velocity.up", "zupt.up", "nhc.z")
+"""Fix rows that hold a free vertical channel."""
 
 
-def propagate_aided(gnss: GnssMeasurements, spec: Spec, times: np.ndarray,
-                    source_times: np.ndarray, **options) -> Propagation:
+def free_span(aided: Measurements) -> float:
+    """The longest stretch without a fix that holds the vertical channel [s]."""
+    vertical = [k for k, row in enumerate(aided.rows) if row.name in VERTICAL_ROWS]
+    held = aided.fixes[aided.taken[:, vertical].any(axis=1)] if vertical else np.zeros(0)
+    duration = aided.model.trajectory.duration
+    return float(np.max(np.diff(np.concatenate([[0.0], held, [duration]]))))
+
+
+def propagate_aided(gnss: Measurements, times: np.ndarray, source_times: np.ndarray,
+                    **options) -> Propagation:
     """:func:`budget.engine.filter.aided_propagate` of the aided model along its trajectory,
-    with the spec's fix times, turns cut as in ``propagate_model``; options: tolerance,
-    max_piece, advance, trace."""
+    at its fix times, turns cut as in ``propagate_model``; options: tolerance, max_piece,
+    advance, trace."""
     model = gnss.model
     jumps = tuple((t, J) for t, J in model.jumps if times[0] < t < times[-1])
     breakpoints = tuple(model.trajectory.breakpoints(MAX_STRETCH_TURN))
-    return aided_propagate(gnss, fix_times(spec.aiding, spec.mission.duration), times,
-                           source_times, breakpoints=breakpoints,
+    return aided_propagate(gnss, times, source_times, breakpoints=breakpoints,
                            jumps=jumps, **options)
 
 
-def aiding_results(spec: Spec, model: ErrorModel, propagation: Propagation,
+AIDED_STATES = ("gyro", "accel", "baro", "gnss", "odometer", "heading")
+"""Groups of the states whose prior and posterior the "estimated" table gives."""
+
+
+def aiding_results(spec: Spec, aided: Measurements, propagation: Propagation,
                    series: dict[str, np.ndarray]) -> dict:
     """results.json's "outages" (DRMS at the table's times) and "aiding" (what the filter had
     estimated at the start of each outage: prior and posterior sigma of each sensor state)."""
-    times = propagation.times
+    times, model = propagation.times, aided.model
     outages = []
     for outage in spec.aiding.outages:
         at = {f"{offset:g}": outage.start + offset for offset in OUTAGE_OFFSETS
@@ -145,7 +152,7 @@ def aiding_results(spec: Spec, model: ErrorModel, propagation: Propagation,
                         "rest": outage.rest, "drms_m": drms})
     prior = np.sqrt(np.diag(model.P0))
     sensors = [i for i, name in enumerate(model.states) if name.split(".")[0] in
-               ("gyro", "accel", "baro", "gnss") and name != "baro.loop"]
+               AIDED_STATES and name != "baro.loop"]
     estimated = []
     for outage in spec.aiding.outages:
         k = int(np.argmin(np.abs(times - outage.start)))
@@ -154,8 +161,8 @@ def aiding_results(spec: Spec, model: ErrorModel, propagation: Propagation,
             {"name": model.states[i], "prior": float(prior[i]), "posterior": float(before[i])}
             for i in sensors]})
     return {"outages": outages,
-            "aiding": {"rate_hz": spec.aiding.rate, "fixes": len(fix_times(
-                spec.aiding, spec.mission.duration)), "estimated": estimated}}
+            "aiding": {"rate_hz": spec.aiding.rate, "fixes": len(aided.fixes),
+                       "estimated": estimated}}
 
 
 def nominal_trajectory(spec: Spec, step: float = TRAJECTORY_STEP) -> Trajectory:
@@ -173,18 +180,19 @@ def nominal_trajectory(spec: Spec, step: float = TRAJECTORY_STEP) -> Trajectory:
 
 
 def analyse(spec: Spec, advance: Advance | None = None,
-            tolerance: float = DEFAULT_TOLERANCE) -> Analysis:
+            tolerance: float = DEFAULT_TOLERANCE, aid_values: bool = True) -> Analysis:
     """Propagate, split by source and check the requirements of one spec.
 
     advance : progress callback taking the fraction done [0..1]; tolerance : the relative
     error of the state sigmas that the pieces' end errors may add up to in an hour, and an
-    interpolated output may take [-] (``budget.engine.pieces.constant_pieces``).
+    interpolated output may take [-] (``budget.engine.pieces.constant_pieces``); aid_values :
+    with two or more aid kinds, also run the analysis once without each (``aid_value``).
     """
     trajectory = nominal_trajectory(spec)
     model = build_model(spec, trajectory)
     times, share_times, budget_times = time_grids(spec)
-    check_free_vertical(spec, model, free_span(spec))
     if spec.aiding is None:
+        check_free_vertical(spec, model)
         C = model.C_series(times)
         read = np.flatnonzero(np.any(C != 0, axis=(0, 1)))       # the states the outputs read
         C = C[..., read]
@@ -194,9 +202,10 @@ def analyse(spec: Spec, advance: Advance | None = None,
                                       output_states=read)
         positions = propagation.source_P
     else:
-        gnss = gnss_measurements(model, spec.aiding)
-        model = gnss.model
-        propagation = propagate_aided(gnss, spec, times, share_times, advance=advance,
+        aided = measurements(model, spec.aiding)
+        check_free_vertical(spec, model, free_span(aided))
+        model = aided.model
+        propagation = propagate_aided(aided, times, share_times, advance=advance,
                                       tolerance=tolerance)
         positions = output_covariance(model.C_series(share_times)[:, None, :3],
                                       propagation.source_P)
@@ -206,11 +215,45 @@ def analyse(spec: Spec, advance: Advance | None = None,
     budgets = tuple(budget_of(names, positions[k], share_times[k])
                     for k in np.searchsorted(share_times, budget_times))
     verdicts = check(spec, times, series)
-    results = results_dict(spec, model, propagation, series, budgets, verdicts, positions,
-                           warnings_for(model, series))
+    warnings = warnings_for(model, series)
     if spec.aiding is not None:
-        results.update(aiding_results(spec, model, propagation, series))
+        warnings += aid_warnings(aided)
+    results = results_dict(spec, model, propagation, series, budgets, verdicts, positions,
+                           warnings)
+    if spec.aiding is not None:
+        results.update(aiding_results(spec, aided, propagation, series))
+        if aid_values and len(spec.aiding.kinds) > 1:
+            results["aid_value"] = aid_value(spec, tolerance)
     return Analysis(spec, trajectory, model, results, verdicts)
+
+
+def aid_value(spec: Spec, tolerance: float = DEFAULT_TOLERANCE) -> list[dict]:
+    """What each aid buys: the analysis run again without each aid kind of the spec (gains
+    recomputed), its requirement values and each outage's end DRMS; results.json's
+    "aid_value", one entry per kind in ``AID_KINDS`` order. The runs share the cores."""
+    kinds = spec.aiding.kinds
+    return ordered_map(partial(_without, spec, tolerance=tolerance), kinds)
+
+
+def _without(spec: Spec, kind: str, tolerance: float = DEFAULT_TOLERANCE) -> dict:
+    """One entry of ``aid_value``: the spec analysed without the aid ``kind``."""
+    reduced = analyse(replace(spec, aiding=spec.aiding.without(kind)), tolerance=tolerance,
+                      aid_values=False)
+    return {"without": kind,
+            "requirements": [{"metric": v.requirement.metric, "at_s": v.requirement.at,
+                              "value": v.value, "pass": v.passed} for v in reduced.verdicts],
+            "outages": [{"start_s": o["start_s"], "end_s": o["end_s"],
+                         "drms_m": {"end": o["drms_m"]["end"]}}
+                        for o in reduced.results["outages"]]}
+
+
+def aid_warnings(aided: Measurements) -> list[str]:
+    """Sentences about aids that never act: a ZUPT in a mission without a standstill."""
+    zupt = [k for k, row in enumerate(aided.rows) if row.kind == "zupt"]
+    if zupt and not aided.taken[:, zupt].any():
+        return ["[aiding.zupt] takes no update: the mission has no segment in which the vehicle "
+                "stands still (speed, climb and acceleration zero)"]
+    return []
 
 
 def check(spec: Spec, times: np.ndarray, series: dict[str, np.ndarray]) -> tuple[Verdict, ...]:

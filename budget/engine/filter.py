@@ -29,20 +29,8 @@ from budget.engine.filter_references import filter_references
 from budget.engine.piece_steps import node_transports
 from budget.engine.pieces import DEFAULT_TOLERANCE, MAX_PIECE, drift, inner_step_maps, sampled
 from budget.engine.steps import MAX_STEP, sandwich, turning_pieces
-from budget.model.aiding import GnssMeasurements
+from budget.model.aiding import Measurements
 from budget.progress import Advance
-from budget.spec.types import Aiding
-
-
-def fix_times(aiding: Aiding, duration: float) -> np.ndarray:
-    """Fix times [s]: k / rate for k = 0, 1, ... before the mission's end [s], none inside an
-    outage [start, end); an outage ending between two fixes does not shift the grid."""
-    count = int(np.floor(duration * aiding.rate * (1 + 1e-12))) + 1
-    times = np.arange(count) / aiding.rate
-    keep = times < duration * (1 - 1e-12)
-    for outage in aiding.outages:
-        keep &= ~((times >= outage.start * (1 - 1e-12)) & (times < outage.end * (1 - 1e-12)))
-    return times[keep]
 
 
 @dataclass
@@ -307,7 +295,7 @@ class _SourceBlocks:
         return self.stack
 
 
-def aided_propagate(gnss: GnssMeasurements, fixes: np.ndarray, times: np.ndarray,
+def aided_propagate(gnss: Measurements, times: np.ndarray,
                     source_times: np.ndarray, breakpoints: Sequence[float] = (),
                     jumps: Sequence[tuple[float, np.ndarray]] = (),
                     tolerance: float = DEFAULT_TOLERANCE, max_piece: float = MAX_PIECE,
@@ -317,7 +305,8 @@ def aided_propagate(gnss: GnssMeasurements, fixes: np.ndarray, times: np.ndarray
 
     Parameters
     ----------
-    gnss : the aided model and its fix rows; fixes : fix times [s], increasing.
+    gnss : the aided model, its fix rows and their schedule (``gnss.fixes``: the fix times
+        [s], increasing; ``gnss.fix_H()``: the rows taken at each, zero where one is not).
     times, source_times : output times [s], both from the same start to the same end.
     breakpoints : times where F may jump [s]; jumps : (t [s], J) with P <- J P J' at t, before
         the output at t. tolerance, max_piece : see ``constant_pieces``.
@@ -332,13 +321,13 @@ def aided_propagate(gnss: GnssMeasurements, fixes: np.ndarray, times: np.ndarray
     times = np.asarray(times, dtype=float)
     source_times = np.asarray(source_times, dtype=float)
     start, end = float(times[0]), float(times[-1])
-    fixes = np.asarray(fixes, dtype=float)
-    fixes = fixes[(fixes >= start) & (fixes < end)]
+    inside = (gnss.fixes >= start) & (gnss.fixes < end)
+    fixes = gnss.fixes[inside]
     jump_map = {float(t): np.asarray(J, dtype=float) for t, J in jumps if start < t < end}
     G_series = model.G_series if model.varies_G else None
     start_G = model.G if G_series is None else G_series(times[:1])[0]
     references = filter_references(model.F_series, start_G @ model.Qc @ start_G.T, model.P0,
-                                   jump_map, fixes, gnss.H_series, gnss.R)
+                                   jump_map, fixes, gnss.available_H, gnss.R)
     pieces = mission_pieces(model.F_series, model.G, model.Qc, model.P0, times, source_times,
                             breakpoints, tuple(jump_map.items()), tolerance, max_piece,
                             G_series, references=references, restarts=fixes)
@@ -349,7 +338,7 @@ def aided_propagate(gnss: GnssMeasurements, fixes: np.ndarray, times: np.ndarray
     out_index = _index_of(events, times).tolist()
     share_index = _index_of(events, source_times).tolist()
     is_fix = np.isin(events, fixes)
-    H_all = gnss.H_series(events[is_fix]) if is_fix.any() else None
+    H_all = gnss.fix_H()[inside] if is_fix.any() else None
     fix_number = (np.cumsum(is_fix) - 1).tolist()
     is_fix = is_fix.tolist()
     R, r_diagonal = np.diag(gnss.R), gnss.R

@@ -1,14 +1,18 @@
-"""GNSS fixes as measurements of the error model (loosely coupled aiding, docs/aiding.md).
+"""The aids as measurements of the error model (loosely coupled GNSS and the aids beyond it,
+docs/aiding.md).
 
-A position fix measures the INS position error minus the GNSS error: east = R cos B dlon,
-north = R dlat, up = dalt [m], plus the GNSS Markov state of that axis when the spec has one,
-plus white noise; a velocity fix measures dv_east, dv_north, dv_up [m/s] plus white noise. The
-GNSS Markov position errors are appended to the model as first-order Gauss-Markov states that
-start at their stationary variance. In ``reference`` mode there is no up row (dv_up and dalt are
-held at zero) and no up Markov state.
+The model gains the states its aids need: the GNSS Markov position errors (first-order
+Gauss-Markov per axis), the lever-arm errors (random constants per body axis), the odometer's
+scale-factor error (a random constant) and the heading fixes' Markov error; each starts at its
+stationary variance. The fix rows (``budget.model.aid_rows``) are, in this order: GNSS position
+east, north, up, GNSS velocity east, north, up, odometer, NHC y and z, ZUPT east, north, up and
+heading. In ``reference`` mode the rows that vanish identically (GNSS up, ZUPT up) are left
+out, and so is the GNSS up Markov state.
 
-Every white-noise axis is a source of its own (``gnss.position.east``, ``gnss.velocity.up``, ...)
-with no part of P0 or Qc: its part of R is in ``source_r``.
+Each aid has its own fix grid t = k / rate from t = 0; an outage removes the aids it names
+there, and a ZUPT row is taken only strictly inside a standing segment. Every white-noise row
+is a source of its own (``gnss.position.east``, ``odometer.noise``, ``nhc.noise.y``, ...) with
+no part of P0 or Qc: its part of R is in ``source_r``.
 """
 
 from __future__ import annotations
@@ -17,91 +21,293 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from budget.model import aid_rows
 from budget.model.error_model import ErrorModel, Source
-from budget.spec.types import Aiding
+from budget.spec.types import Aiding, Outage
 
 ENU = ("east", "north", "up")
+BODY = ("x", "y", "z")
 _POSITION_OUTPUT = {"east": "east", "north": "north", "up": "up"}
 _VELOCITY_OUTPUT = {"east": "velocity_east", "north": "velocity_north", "up": "velocity_up"}
 
+EDGE = 1e-12
+"""Relative slack of fix-grid and outage comparisons [-]."""
+
+
+@dataclass(frozen=True)
+class Row:
+    """One measurement row: name ("position.east", "odometer", "nhc.y", "zupt.up", "heading"),
+    the aid kind that owns it (``AID_KINDS``; a dual-antenna heading is "gnss"), its fix rate
+    [1/s], its white-noise variance [m², m²/s² or rad²] and the source that variance belongs to."""
+
+    name: str
+    kind: str
+    rate: float
+    variance: float
+    source: str
+
+
+@dataclass(frozen=True)
+class _Extra:
+    """A state the aids add: name, unit, 1/tau [1/s] (0 for a random constant), initial and
+    stationary variance [unit²]."""
+
+    name: str
+    unit: str
+    decay: float
+    variance: float
+
 
 @dataclass(frozen=True, eq=False)
-class GnssMeasurements:
-    """The aided model and its fix rows.
+class Measurements:
+    """The aided model, its fix rows and when each row is taken.
 
-    model : the error model with the GNSS Markov states and the GNSS sources appended;
-    rows : measurement names ("position.east", ..., "velocity.up");
-    R : (k,) white-noise variance of each row [m² or m²/s²];
-    source_r : (S, k) each source's part of R (the rows of the gnss.position/velocity sources);
-    markov : (k,) index of the GNSS Markov state a row measures too, or -1.
+    model : the error model with the aids' states and sources appended; rows : the ``Row`` of
+    every measurement; R : (k,) their white-noise variances; source_r : (S, k) each source's
+    part of R; fixes : (F,) every time [s] at which at least one row is taken; taken : (F, k)
+    which rows are taken then.
     """
 
     model: ErrorModel
-    rows: tuple[str, ...]
+    rows: tuple[Row, ...]
     R: np.ndarray
     source_r: np.ndarray
-    markov: np.ndarray
+    fixes: np.ndarray
+    taken: np.ndarray
+    aiding: Aiding
 
     def H_series(self, times: np.ndarray) -> np.ndarray:
-        """The measurement matrix at many times (N,) [s]: (N, k, n) [m or m/s per state unit]."""
-        C = self.model.C_series(times)
-        outputs = self.model.outputs
-        H = np.zeros((len(C), len(self.rows), len(self.model.states)))
-        for row, name in enumerate(self.rows):
-            kind, axis = name.split(".")
-            table = _POSITION_OUTPUT if kind == "position" else _VELOCITY_OUTPUT
-            H[:, row] = C[:, outputs.index(table[axis])]
-            if self.markov[row] >= 0:
-                H[:, row, self.markov[row]] = 1.0
+        """Every row's measurement matrix at many times (N,) [s]: (N, k, n)."""
+        times = np.asarray(times, dtype=float)
+        model, n = self.model, len(self.model.states)
+        C = model.C_series(times)
+        H = np.zeros((len(times), len(self.rows), n))
+        names = [row.name for row in self.rows]
+        frame = model.coupling.frame(times) if model.mechanisation == "strapdown" else None
+        velocity = model.trajectory.sample(times).velocity
+        for index, name in enumerate(names):
+            kind, _, axis = name.partition(".")
+            if kind in ("position", "velocity", "zupt"):
+                table = _POSITION_OUTPUT if kind == "position" else _VELOCITY_OUTPUT
+                H[:, index] = C[:, model.outputs.index(table[axis])]
+            elif kind == "heading":
+                output = "heading" if "heading" in model.outputs else "azimuth"
+                H[:, index] = C[:, model.outputs.index(output)]
+        positions = [i for i, name in enumerate(names) if name.startswith("position.")]
+        if self.aiding.lever_arm is not None and positions:
+            arm = aid_rows.antenna_rows(frame.rotation, np.asarray(self.aiding.lever_arm), n)
+            axes = [ENU.index(names[i].split(".")[1]) for i in positions]
+            H[:, positions] += arm[:, axes]
+            if self.aiding.lever_arm_uncertainty is not None:
+                first = model.states.index("gnss.lever_arm.x")
+                H[:, positions, first:first + 3] += frame.rotation[:, axes]
+        body = [(i, BODY.index(name.split(".")[1]) if "." in name else 0)
+                for i, name in enumerate(names) if name == "odometer" or name.startswith("nhc.")]
+        if body:
+            indices, axes = zip(*body)
+            H[:, list(indices)] = aid_rows.body_velocity_rows(frame.rotation, velocity,
+                                                              list(axes), n)
+            if "odometer.scale_factor" in model.states:
+                forward = aid_rows.body_velocity(frame.rotation, velocity)[:, 0]
+                H[:, names.index("odometer"), model.states.index("odometer.scale_factor")] = forward
+        for index, name in enumerate(names):
+            markov = _markov_state(name)
+            if markov in model.states:
+                H[:, index, model.states.index(markov)] = 1.0
         return H
 
+    def fix_H(self) -> np.ndarray:
+        """(F, k, n) the rows at the fix times, zero where a row is not taken then (a zero
+        row with its own noise leaves P as it is, exactly: its gain column is zero)."""
+        if not len(self.fixes):
+            return np.zeros((0, len(self.rows), len(self.model.states)))
+        return self.H_series(self.fixes) * self.taken[:, :, None]
 
-def gnss_measurements(model: ErrorModel, aiding: Aiding) -> GnssMeasurements:
-    """Append the GNSS Markov states and GNSS sources to ``model`` and build the fix rows."""
-    axes = ENU if model.vertical_mode != "reference" else ENU[:2]
-    n, m = len(model.states), len(model.inputs)
+    def available_H(self, times: np.ndarray) -> np.ndarray:
+        """(N, k, n) the rows of every aid that is not in an outage at ``times`` (ZUPT only
+        while standing), whatever their grids: the coarse filter that judges the pieces."""
+        times = np.asarray(times, dtype=float)
+        return self.H_series(times) * _available(self.rows, self.aiding.outages, times,
+                                                 self.model.trajectory)[:, :, None]
+
+
+def _markov_state(row: str) -> str:
+    """The Markov state a row also measures: "position.east" -> "gnss.position_markov.east",
+    "heading" -> "heading.markov" (whether the model has it or not)."""
+    if row.startswith("position."):
+        return f"gnss.position_markov.{row.split('.')[1]}"
+    return "heading.markov" if row == "heading" else ""
+
+
+def _rows(aiding: Aiding, vertical_mode: str) -> list[Row]:
+    """The fix rows of a spec's aids, in the module's order."""
+    axes = ENU if vertical_mode != "reference" else ENU[:2]
+    rows = []
+    for kind, sigmas in (("position", aiding.position), ("velocity", aiding.velocity)):
+        if aiding.gnss and sigmas is not None:
+            rows += [Row(f"{kind}.{axis}", "gnss", aiding.rate, sigmas[ENU.index(axis)] ** 2,
+                         f"gnss.{kind}.{axis}") for axis in axes]
+    if aiding.odometer is not None:
+        rows.append(Row("odometer", "odometer", aiding.odometer.rate,
+                        aiding.odometer.sigma**2, "odometer.noise"))
+    if aiding.nhc is not None:
+        rows += [Row(f"nhc.{axis}", "nhc", aiding.nhc.rate, sigma**2, f"nhc.noise.{axis}")
+                 for axis, sigma in zip(("y", "z"), aiding.nhc.sigma)]
+    if aiding.zupt is not None:
+        rows += [Row(f"zupt.{axis}", "zupt", aiding.zupt.rate,
+                     aiding.zupt.sigma[ENU.index(axis)] ** 2, f"zupt.noise.{axis}")
+                 for axis in axes]
+    if aiding.heading is not None:
+        rows.append(Row("heading", aiding.heading.kind, aiding.heading.rate,
+                        aiding.heading.sigma**2, "heading.noise"))
+    return rows
+
+
+def _extras(aiding: Aiding, vertical_mode: str) -> list[_Extra]:
+    """The states the aids add, in order: GNSS Markov axes, lever-arm errors, the odometer's
+    scale factor, the heading Markov error."""
+    axes = ENU if vertical_mode != "reference" else ENU[:2]
+    extras = []
     markov = aiding.position_markov
-    extra = [] if markov is None else [(axis, markov.sigma[ENU.index(axis)],
-                                        markov.tau[ENU.index(axis)]) for axis in axes]
-    a = len(extra)
+    if aiding.gnss and markov is not None:
+        extras += [_Extra(f"gnss.position_markov.{axis}", "m", 1.0 / markov.tau[ENU.index(axis)],
+                          markov.sigma[ENU.index(axis)] ** 2) for axis in axes]
+    if aiding.gnss and aiding.lever_arm_uncertainty is not None:
+        extras += [_Extra(f"gnss.lever_arm.{axis}", "m", 0.0, sigma**2)
+                   for axis, sigma in zip(BODY, aiding.lever_arm_uncertainty)]
+    if aiding.odometer is not None and aiding.odometer.scale_factor is not None:
+        extras.append(_Extra("odometer.scale_factor", "1", 0.0, aiding.odometer.scale_factor**2))
+    if aiding.heading is not None and aiding.heading.markov is not None:
+        extras.append(_Extra("heading.markov", "rad", 1.0 / aiding.heading.markov.tau,
+                             aiding.heading.markov.sigma**2))
+    return extras
+
+
+def _augmented(model: ErrorModel, extras: list[_Extra]) -> tuple[ErrorModel, list[Source]]:
+    """The model with the extra states (and a noise input for each Markov one), its own
+    sources padded, and the extras' sources (initial variance, and driving noise
+    2 sigma² / tau for a Markov state)."""
+    n, m = len(model.states), len(model.inputs)
+    driven = [e for e in extras if e.decay > 0]
+    a, b = len(extras), len(driven)
     fixed = np.zeros((n + a, n + a))
     fixed[:n, :n] = model.fixed
-    G = np.zeros((n + a, m + a))
+    G = np.zeros((n + a, m + b))
     G[:n, :m] = model.G
-    sources = [Source(s.name, np.pad(s.p0, (0, a)), np.pad(s.qc, (0, a))) for s in model.sources]
-    names = []
-    for j, (axis, sigma, tau) in enumerate(extra):
-        fixed[n + j, n + j] = -1.0 / tau
-        G[n + j, m + j] = 1.0
-        names.append(f"gnss.position_markov.{axis}")
-        p0, qc = np.zeros(n + a), np.zeros(m + a)
-        p0[n + j], qc[m + j] = sigma**2, 2.0 * sigma**2 / tau
-        sources.append(Source(names[-1], p0, qc))
-    rows, variances = [], []
-    for kind, sigmas in (("position", aiding.position), ("velocity", aiding.velocity)):
-        if sigmas is None:
-            continue
-        for axis in axes:
-            rows.append(f"{kind}.{axis}")
-            variances.append(sigmas[ENU.index(axis)] ** 2)
-    noise_sources = [Source(f"gnss.{row}", np.zeros(n + a), np.zeros(m + a)) for row in rows]
-    source_r = np.zeros((len(sources) + len(rows), len(rows)))
-    source_r[len(sources) + np.arange(len(rows)), np.arange(len(rows))] = variances
-    sources = sources[:len(model.sources)] + noise_sources + sources[len(model.sources):]
-    source_r = np.concatenate([source_r[:len(model.sources)], source_r[-len(rows):],
-                               source_r[len(model.sources):-len(rows)]])
-    Qc = np.diag(np.concatenate([np.diag(model.Qc), [2.0 * s**2 / t for _, s, t in extra]]))
+    qc_total = np.concatenate([np.diag(model.Qc), [2.0 * e.variance * e.decay for e in driven]])
+    own = [Source(s.name, np.pad(s.p0, [(0, a)] * np.ndim(s.p0)), np.pad(s.qc, (0, b)))
+           for s in model.sources]
+    added = []
+    for j, extra in enumerate(extras):
+        fixed[n + j, n + j] = -extra.decay
+        p0, qc = np.zeros(n + a), np.zeros(m + b)
+        p0[n + j] = extra.variance
+        if extra.decay > 0:
+            k = m + driven.index(extra)
+            G[n + j, k] = 1.0
+            qc[k] = qc_total[k]
+        added.append(Source(extra.name, p0, qc))
     P0 = np.zeros((n + a, n + a))                  # strapdown's P0 has off-diagonal blocks
     P0[:n, :n] = model.P0
-    P0[n + np.arange(a), n + np.arange(a)] = [s**2 for _, s, _ in extra]
-    aided = replace(model, states=model.states + tuple(names),
-                    inputs=model.inputs + tuple(names),
-                    state_units=model.state_units + ("m",) * a,
-                    input_units=model.input_units + ("m/s",) * a,
-                    G=G, Qc=Qc, P0=P0, sources=tuple(sources), fixed=fixed,
-                    coupling=None if model.coupling is None else model.coupling.sized(n + a, m + a),
+    P0[n + np.arange(a), n + np.arange(a)] = [e.variance for e in extras]
+    aided = replace(model, states=model.states + tuple(e.name for e in extras),
+                    inputs=model.inputs + tuple(e.name for e in driven),
+                    state_units=model.state_units + tuple(e.unit for e in extras),
+                    input_units=model.input_units + tuple(f"{e.unit}/s" for e in driven),
+                    G=G, Qc=np.diag(qc_total), P0=P0, sources=tuple(own + added), fixed=fixed,
+                    coupling=None if model.coupling is None else model.coupling.sized(n + a, m + b),
                     sensor_jumps=tuple((t, np.pad(A, (0, a))) for t, A in model.sensor_jumps),
                     _held=None)
-    rows_markov = np.array([n + [e[0] for e in extra].index(row.split(".")[1])
-                            if row.startswith("position") and extra else -1 for row in rows])
-    return GnssMeasurements(aided, tuple(rows), np.array(variances), source_r, rows_markov)
+    return aided, added
+
+
+def measurements(model: ErrorModel, aiding: Aiding) -> Measurements:
+    """Append the aids' states and sources to ``model``, build the fix rows and their
+    schedule along the model's trajectory."""
+    rows = _rows(aiding, model.vertical_mode)
+    aided, added = _augmented(model, _extras(aiding, model.vertical_mode))
+    own = list(aided.sources[:len(model.sources)])
+    noise = [Source(row.source, np.zeros(len(aided.states)), np.zeros(len(aided.inputs)))
+             for row in rows]
+    gnss_noise = [s for s, row in zip(noise, rows) if row.source.startswith("gnss.")]
+    gnss_added = [s for s in added if s.name.startswith("gnss.")]
+    others = [s for s in added if not s.name.startswith("gnss.")]
+    other_noise = [s for s in noise if s not in gnss_noise]
+    sources = own + gnss_noise + gnss_added + _interleaved(other_noise, others)
+    names = [s.name for s in sources]
+    source_r = np.zeros((len(sources), len(rows)))
+    for k, row in enumerate(rows):
+        source_r[names.index(row.source), k] = row.variance
+    aided = replace(aided, sources=tuple(sources))
+    fixes, taken = schedule(rows, aiding.outages, aided.trajectory)
+    return Measurements(aided, tuple(rows), np.array([row.variance for row in rows]),
+                        source_r, fixes, taken, aiding)
+
+
+def _interleaved(noise: list[Source], states: list[Source]) -> list[Source]:
+    """Each aid's noise sources followed by its state sources, aid after aid (odometer.noise,
+    odometer.scale_factor, nhc.noise.y, ..., heading.noise, heading.markov)."""
+    out = []
+    for aid in ("odometer", "nhc", "zupt", "heading"):
+        out += [s for s in noise if s.name.split(".")[0] == aid]
+        out += [s for s in states if s.name.split(".")[0] == aid]
+    return out
+
+
+def removes(outage: Outage, row: Row) -> bool:
+    """Whether an outage removes a row: its aid kind is listed ("heading" removes heading
+    fixes of either source)."""
+    return row.kind in outage.aids or (row.name == "heading" and "heading" in outage.aids)
+
+
+def _available(rows, outages, times: np.ndarray, trajectory) -> np.ndarray:
+    """(N, k) whether each row's aid is outside every outage that removes it at ``times``,
+    and a ZUPT row whether the vehicle stands still strictly inside a segment then."""
+    times = np.asarray(times, dtype=float)
+    available = np.ones((len(times), len(rows)), dtype=bool)
+    for k, row in enumerate(rows):
+        for outage in outages:
+            if removes(outage, row):
+                available[:, k] &= ~((times >= outage.start * (1 - EDGE))
+                                     & (times < outage.end * (1 - EDGE)))
+        if row.kind == "zupt":
+            available[:, k] &= standing(trajectory, times)
+    return available
+
+
+def standing(trajectory, times: np.ndarray) -> np.ndarray:
+    """(N,) whether the nominal vehicle stands still at ``times`` [s], strictly inside a
+    segment of zero speed, climb and acceleration (a time on a boundary does not)."""
+    times = np.asarray(times, dtype=float)
+    leg = trajectory.segment_index(times)
+    speed, _, climb, _, acceleration = trajectory.legs[leg].T
+    edges = trajectory.segment_times
+    slack = EDGE * max(trajectory.duration, 1.0)
+    inside = (times > edges[leg] + slack) & (times < edges[leg + 1] - slack)
+    return (speed == 0) & (climb == 0) & (acceleration == 0) & inside
+
+
+def grid(rate: float, duration: float) -> np.ndarray:
+    """Fix times k / rate [s], k = 0, 1, ..., before the mission's end ``duration`` [s]."""
+    count = int(np.floor(duration * rate * (1 + EDGE))) + 1
+    times = np.arange(count) / rate
+    return times[times < duration * (1 - EDGE)]
+
+
+def schedule(rows, outages, trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Every fix time (F,) [s], each at which some row is taken, and (F, k) which rows are
+    taken then: on their aid's own grid, outside the outages that remove it, ZUPT standing."""
+    duration = trajectory.duration
+    grids = {row.rate: grid(row.rate, duration) for row in rows}
+    if not grids:
+        return np.zeros(0), np.zeros((0, 0), dtype=bool)
+    times = np.unique(np.concatenate(list(grids.values())))
+    on_grid = np.array([np.isin(times, grids[row.rate]) for row in rows]).T
+    taken = on_grid & _available(rows, outages, times, trajectory)
+    keep = taken.any(axis=1)
+    return times[keep], taken[keep]
+
+
+def fix_times(aiding: Aiding, trajectory, vertical_mode: str = "free") -> np.ndarray:
+    """Every fix time of a spec's aids along its trajectory [s] (``schedule``'s first part)."""
+    return schedule(_rows(aiding, vertical_mode), aiding.outages, trajectory)[0]
