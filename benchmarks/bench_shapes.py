@@ -10,8 +10,10 @@ the shape as a whole process (imports and results.json included, median of three
 user waits for, with its ratio to the cruise's. Then, as whole processes: ``budget run`` of
 the 4 h benchmark mission, ``budget report`` of specs/transport-nav-grade.toml, ``budget
 check specs/*.toml``, and ``budget run`` of a 24 h leg on a 1 s grid with its peak memory.
-The strapdown GNSS-aided flight (``shapes.AIDED``: 13 680 fixes) has a table of its own:
-``analyse`` in the process and ``budget run`` as a whole process. Last, the 4 h cruise's
+The strapdown GNSS-aided flight (``shapes.AIDED``: 13 680 fixes) and the 1 h car drive with
+odometer and NHC at 10 Hz (``shapes.CAR``: 36 000 fix instants) have a table of their own:
+``analyse`` in the process (without the re-runs of what each aid buys) and ``budget run`` as a
+whole process (with them: the car's three aid kinds make three more analyses). Last, the 4 h cruise's
 ``budget run`` with a second ``budget run`` looping beside it (two CI jobs on one 2-core
 machine), against the same run idle, side by side in alternating runs: with BLAS on one thread,
 as the tool runs it, and with ``BUDGET_BLAS_THREADS=2``, to show what threads cost on a busy
@@ -33,7 +35,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from machine import machine  # noqa: E402
-from shapes import AIDED, BENCHMARK, LONG_LEG, SHAPES  # noqa: E402
+from shapes import AIDED, BENCHMARK, CAR, LONG_LEG, SHAPES  # noqa: E402
 
 from budget.engine.analysis import analyse, propagate_model, time_grids  # noqa: E402
 from budget.engine.pieces import DEFAULT_TOLERANCE  # noqa: E402
@@ -44,7 +46,7 @@ REPEATS = 3
 ANALYSE_GOAL = 1.0           # [s] every shape
 SPREAD_GOAL = 1.5            # slowest shape over straight cruise [-]
 PROCESS_GOALS = {"run": 1.5, "report": 2.5, "check": 5.0}   # [s]
-AIDED_GOAL = 0.5             # [s] analyse of the aided flight
+AIDED_GOALS = {"aided": 0.5, "car": 1.0}   # [s] analyse of the aided flight, the car drive
 LOADED_GOAL = 1.5            # budget run beside a second one, over the same run idle [-]
 UNASKED = 1e6
 """Tolerance that asks no accuracy of the pieces [-]: only the forced cuts remain."""
@@ -163,12 +165,16 @@ def main() -> None:
                       process("check", *sorted(str(p.relative_to(ROOT))
                                                for p in (ROOT / "specs").glob("*.toml")))),
         }
-        aided = Path(folder) / "aided.toml"
-        aided.write_text(AIDED)
-        aided_spec = load_spec(str(aided))
-        aided_analysis = analyse(aided_spec)
-        aided_times = (median_time(lambda: analyse(aided_spec)),
-                       process("run", str(aided), "--json", str(Path(folder) / "a.json")))
+        aided_rows = {}
+        for key, label, text in (("aided", "strapdown GNSS-aided benchmark mission (4 h)", AIDED),
+                                 ("car", "car drive, odometer and NHC at 10 Hz (1 h)", CAR)):
+            path = Path(folder) / f"{key}.toml"
+            path.write_text(text)
+            spec = load_spec(str(path))
+            fixes = analyse(spec, aid_values=False).results["aiding"]["fixes"]
+            aided_rows[key] = (label, fixes,
+                               median_time(lambda spec=spec: analyse(spec, aid_values=False)),
+                               process("run", str(path), "--json", str(Path(folder) / "a.json")))
         cruise_path = paths[next(iter(paths))]
         loaded = {label: beside_a_loop(cruise_path, {**os.environ, "BUDGET_BLAS_THREADS": threads})
                   for label, threads in (("BLAS on 1 thread (the tool's default)", "1"),
@@ -183,13 +189,13 @@ def main() -> None:
               f"{verdict(seconds < PROCESS_GOALS[key])}")
     print(f"{'budget run (24 h leg, 1 s grid, 86 401 outputs)':52s} {long_time:9.2f} "
           f"{'':9s}  peak {long_peak:.0f} MiB")
-    fixes = aided_analysis.results["aiding"]["fixes"]
-    print(f"\n{'strapdown GNSS-aided benchmark mission (4 h)':52s} {'time [s]':>9s} {'goal [s]':>9s}")
-    print(f"{'analyse, ' + format(fixes, ',').replace(',', ' ') + ' fixes':52s} {aided_times[0]:9.2f} "
-          f"{AIDED_GOAL:9.1f}  {verdict(aided_times[0] < AIDED_GOAL)} "
-          f"({1e6 * aided_times[0] / fixes:.0f} us a fix)")
-    print(f"{'budget run, whole process':52s} {aided_times[1]:9.2f} {PROCESS_GOALS['run']:9.1f}  "
-          f"{verdict(aided_times[1] < PROCESS_GOALS['run'])}")
+    for key, (label, fixes, seconds, whole) in aided_rows.items():
+        print(f"\n{label:52s} {'time [s]':>9s} {'goal [s]':>9s}")
+        print(f"{'analyse, ' + format(fixes, ',').replace(',', ' ') + ' fixes':52s} {seconds:9.2f} "
+              f"{AIDED_GOALS[key]:9.1f}  {verdict(seconds < AIDED_GOALS[key])} "
+              f"({1e6 * seconds / fixes:.0f} us a fix)")
+        print(f"{'budget run, whole process':52s} {whole:9.2f} {PROCESS_GOALS['run']:9.1f}  "
+              f"{verdict(whole < PROCESS_GOALS['run'])}")
     print(f"\n{'budget run of the 4 h cruise, median of 3 pairs':52s} {'idle [s]':>9s} "
           f"{'loaded [s]':>10s} {'ratio':>6s}")
     for label, (idle, busy) in loaded.items():

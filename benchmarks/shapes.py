@@ -4,7 +4,8 @@ stationary one), every sensor term on every axis, a baro-inertial vertical chann
 ``SHAPES`` maps each shape's name to its spec (TOML text), in table order; ``BENCHMARK`` is
 the benchmark mission of ``bench_propagation.py`` (climb, cruise, turn, north-east leg,
 descent); ``AIDED`` the benchmark mission flown by a strapdown IMU on 1 Hz GNSS fixes with two
-outages; ``LONG_LEG`` a day-long leg on a 1 s grid, for the memory a long grid takes.
+outages; ``CAR`` a 1 h car drive with odometer and NHC at 10 Hz; ``LONG_LEG`` a day-long leg
+on a 1 s grid, for the memory a long grid takes.
 """
 
 from __future__ import annotations
@@ -114,6 +115,45 @@ AIDED = (BENCHMARK.replace("[imu.gyro]", '[imu]\nmechanisation = "strapdown"\n[i
          + GNSS_FIXES + outage("2 h", "10 min") + outage("3 h", "2 min"))
 """The benchmark mission, strapdown, on 1 Hz position and velocity fixes on every axis with a
 Markov position error, losing GNSS for 10 min at 2 h and for 2 min at 3 h (13 680 fixes)."""
+
+
+def _city_block() -> list[str]:
+    segments, heading = [], 0.0
+    for _ in range(30):                      # 30 x (110 s straight + 10 s right turn) = 1 h
+        segments.append(_segment("110 s", "15 m/s", heading, attitude="level"))
+        segments.append(_segment("10 s", "15 m/s", heading, turn_rate="9 deg/s", attitude="level"))
+        heading = (heading + 90.0) % 360.0
+    return segments
+
+
+CAR = _mission("A 1 h car drive round city blocks", "1 h", "1 s", ("50 deg", "30 deg", "150 m"),
+               _city_block()).replace(SENSORS, """
+[imu]
+preset = "industrial"
+mechanisation = "strapdown"
+[alignment]
+tilt = "0.2 deg"
+azimuth = "1 deg"
+velocity = "0.1 m/s"
+position = "3 m"
+[vertical]
+mode = "reference"
+[aiding]
+rate = "1 Hz"
+position = "3 m"
+velocity = "0.1 m/s"
+lever_arm = ["0.5 m", "0 m", "-1.2 m"]
+[aiding.odometer]
+rate = "10 Hz"
+sigma = "0.05 m/s"
+scale_factor = "0.5 %"
+[aiding.nhc]
+rate = "10 Hz"
+sigma = "0.1 m/s"
+""") + outage("20 min", "2 min") + outage("40 min", "5 min")
+"""A strapdown industrial MEMS IMU in a car, 1 h round city blocks: GNSS at 1 Hz with a lever
+arm, odometer and NHC at 10 Hz (one update each tenth of a second), GNSS lost for 2 and 5 min
+(36 000 fix instants)."""
 
 LONG_LEG = _mission("A 24 h south-east leg", "24 h", "1 s", ("48 deg", "11 deg", "10 km"),
                     [_segment("24 h", "230 m/s", 100.0)])
