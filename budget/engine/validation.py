@@ -1,11 +1,14 @@
 """The linear budget held against the Monte Carlo of the nonlinear equations (``budget validate``).
 
 For each output channel and output time: the linear sigma of ``analyse``, the sample sigma of
-``simulate_runs`` (root mean square about zero), and the band the sample sigma falls in with
-CONFIDENCE probability if the linear sigma were true: with N runs of a zero-mean normal error,
-N s²/sigma² is chi-square with N degrees of freedom, so s lies in
-[sigma sqrt(chi2(0.005, N)/N), sigma sqrt(chi2(0.995, N)/N)]. The linear model holds while
-s/sigma stays inside that band widened by ``tolerance`` on either side.
+``simulate_runs`` (root mean square about zero), and the band the sample sigma falls in if the
+linear sigma were true: with N runs of a zero-mean normal error, N s²/sigma² is chi-square
+with N degrees of freedom. The band is simultaneous: over the M points compared (every channel
+at every time where its linear sigma is not zero) each lies in its band with probability
+1 - (1 - CONFIDENCE) / M, equal tails, so that a true linear model leaves the band somewhere
+with probability at most 1 - CONFIDENCE, whatever the number of runs and points (Bonferroni:
+the points of one channel are correlated, which makes it rarer still). The linear model holds
+while s/sigma stays inside that band widened by ``tolerance`` on either side.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from budget.progress import Advance
 from budget.spec.types import Spec
 
 CONFIDENCE = 0.99
-"""Probability of the band of the sample sigma."""
+"""Probability that a true linear model keeps the sample sigma inside the band at every point."""
 
 TOLERANCE = 0.05
 """Default widening of the band, as a fraction of the linear sigma [-]."""
@@ -68,9 +71,10 @@ def check_supported(spec: Spec) -> None:
                         "without [aiding], found one")
 
 
-def band(runs: int) -> tuple[float, float]:
-    """(low, high) of the sample sigma over the true sigma, CONFIDENCE probability, N runs."""
-    tail = 0.5 * (1.0 - CONFIDENCE)
+def band(runs: int, points: int = 1) -> tuple[float, float]:
+    """(low, high) of the sample sigma over the true sigma for N runs: each of ``points``
+    points inside with probability 1 - (1 - CONFIDENCE) / points, equal tails."""
+    tail = 0.5 * (1.0 - CONFIDENCE) / max(points, 1)
     from scipy.stats import chi2  # a quarter of a second to import: only when validating
 
     low, high = chi2.ppf([tail, 1.0 - tail], runs) / runs
@@ -97,13 +101,18 @@ def validate(spec: Spec, runs: int, seed: int, tolerance: float = TOLERANCE,
 
 def compare(title: str, analysis: Analysis, sample: Sample, runs: int, seed: int,
             tolerance: float) -> dict:
-    """The validate JSON content: per channel linear, monte_carlo, low, high, mean; worst; holds."""
-    low, high = band(runs)
+    """The validate JSON content: per channel linear, monte_carlo, low, high, mean; worst; holds;
+    the band simultaneous over the points compared."""
     times = sample.times
+    linears = {name: np.asarray(analysis.results["sigma"][SIGMA_KEYS[name]], dtype=float)
+               for name in analysis.model.outputs}
+    points = sum(int(np.count_nonzero(linear > ZERO * linear.max()))
+                 for linear in linears.values() if np.any(linear > 0))
+    low, high = band(runs, points)
     channels, worst, farthest, largest = {}, None, 0.0, -1.0
     for j, name in enumerate(analysis.model.outputs):
         key = SIGMA_KEYS[name]
-        linear = np.asarray(analysis.results["sigma"][key], dtype=float)
+        linear = linears[name]
         if not np.any(linear > 0):
             zeros = np.zeros_like(linear)
             channels[key] = {"linear": zeros, "monte_carlo": zeros, "low": zeros,
@@ -131,6 +140,8 @@ def compare(title: str, analysis: Analysis, sample: Sample, runs: int, seed: int
         "seed": seed,
         "tolerance": tolerance,
         "confidence": CONFIDENCE,
+        "band": "simultaneous",
+        "points_compared": points,
         "step_s": sample.step,
         "times_s": times,
         "channels": channels,
@@ -143,8 +154,9 @@ def compare(title: str, analysis: Analysis, sample: Sample, runs: int, seed: int
 def verdict(results: dict) -> str:
     """The verdict of a validate JSON content in one sentence."""
     worst, runs = results["worst"], results["runs"]
-    band_text = (f"its {100 * results['confidence']:g} % band for {runs} runs widened by "
-                 f"{100 * results['tolerance']:g} %")
+    band_text = (f"its simultaneous {100 * results['confidence']:g} % band over "
+                 f"{results['points_compared']} points for {runs} runs, widened by "
+                 f"{100 * results['tolerance']:g} %,")
     if worst is None:
         return f"No channel has a nonzero linear sigma: {runs} runs had nothing to check."
     where = (f"{CHANNEL_LABELS[worst['channel']][0]} at {worst['at_s']:g} s, sample/linear "

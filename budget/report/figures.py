@@ -553,7 +553,7 @@ def validation_ratios(validation: Mapping) -> bytes:
                 x = [times[i] / divisor for i in used]
                 if not shown:
                     axes.fill_between(x, low, high, color=COLOURS[5], alpha=0.2, linewidth=0,
-                                      label="99 % band")
+                                      label="simultaneous 99 % band")
                     axes.plot(x, [v - tolerance for v in low], color=COLOURS[5],
                               linewidth=0.7, linestyle="--", label=f"± {100 * tolerance:g} %")
                     axes.plot(x, [v + tolerance for v in high], color=COLOURS[5],

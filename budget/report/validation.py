@@ -34,6 +34,7 @@ def section(results: Mapping) -> dict:
                      "end": f"{ratio[-1]:.3f}"})
     return {"verdict": verdict(results), "holds": bool(results["holds"]),
             "runs": str(results["runs"]), "seed": str(results["seed"]),
+            "points": str(results["points_compared"]),
             "step": fmt.duration(results["step_s"]), "rows": rows,
             "tolerance": f"{100 * results['tolerance']:g} %",
             "command": f"budget validate --runs {results['runs']} --seed {results['seed']}"}
