@@ -51,10 +51,12 @@ def displacement(latitude, d_lat, d_lon, altitude, d_alt, radius):
     return d_alt * unit + (radius + altitude) * d_unit
 
 
-def measured(states, x, nominal, attitude, radius):
+def measured(states, x, nominal, attitude, radius, arm=ARM):
     """What the INS predicts each aid reads minus what it reads, nonlinear, for the error
-    state ``x`` over ``states`` (the core nine first)."""
-    value = dict(zip(states, x))
+    state ``x`` over ``states`` (the core nine first; an aid state the model lacks is zero)
+    and an antenna at ``arm`` (3,) [m] in body axes."""
+    value = {"gnss.lever_arm.x": 0.0, "gnss.lever_arm.y": 0.0, "gnss.lever_arm.z": 0.0,
+             "odometer.scale_factor": 0.0, "heading.markov": 0.0, **dict(zip(states, x))}
     C = attitude.body_to_nav
     state = computed_state(x[:9], nominal, attitude)
     C_c, v_c, (lat_c, lon_c, alt_c) = state[:9].reshape(3, 3), state[9:12], state[12:15]
@@ -62,7 +64,7 @@ def measured(states, x, nominal, attitude, radius):
     shift = enu_basis(nominal.latitude) @ displacement(
         nominal.latitude, lat_c - nominal.latitude, lon_c - nominal.longitude, nominal.altitude,
         alt_c - nominal.altitude, radius)
-    antenna = shift + C_c @ ARM - C @ (ARM - arm_error)
+    antenna = shift + C_c @ arm - C @ (arm - arm_error)
     body_c, body = C_c.T @ v_c, C.T @ nominal.velocity
     out = {}
     for i, axis in enumerate(("east", "north", "up")):
