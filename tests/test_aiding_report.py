@@ -47,13 +47,16 @@ def test_section_follows_the_growth_and_shows_the_outage_table(car):
     assert ids[5] == "appendix" and "inputs" in ids[6:]
     rows = page.find("table", "outages").find_all("tr", "outage-row")
     outages = car.results["outages"]
-    assert len(rows) == len(outages) == 5
-    for row, outage in zip(rows, outages):
-        number, start, length, at10, at30, at60, at120, end, top = cells(row)
-        assert start == fmt.duration(outage["start_s"]) and length == "30 s"
-        assert at10 == phrases.length(outage["drms_m"]["10"])
-        assert (at30, at60, at120) == ("–", "–", "–")       # not shorter than the outage
-        assert end == phrases.length(outage["drms_m"]["end"])
+    assert len(rows) == len(outages) == 3
+    for row, outage, length in zip(rows, outages, ("30 s", "1 min", "45 s")):
+        number, start, shown, removes, *into, end, top = cells(row)
+        assert start == fmt.duration(outage["start_s"]) and shown == length
+        assert removes == "GNSS"
+        drms = outage["drms_m"]
+        assert into == [phrases.length(drms[k]) if k in drms else "–"
+                        for k in ("10", "30", "60", "120")]
+        assert into[0] != "–" and into[2:] == ["–", "–"]     # not shorter than the outage
+        assert end == phrases.length(drms["end"])
     section = page.find("section", id="aiding").text()
     assert "not a what-if" in section and "removing one source would change the gains" in section
     assert "figures/outages.svg" in files
@@ -64,7 +67,7 @@ def test_outage_figure_shades_each_outage_and_is_deterministic(car):
     assert svg == figures.outages(car.results)
     ElementTree.fromstring(svg)
     shaded = re.findall(rb"fill: ?#e9a23b", svg)
-    assert len(shaded) == 5 + 1                             # five spans and the legend's patch
+    assert len(shaded) == 3 + 1                             # three spans and the legend's patch
 
 
 def test_learnt_sentence_gives_prior_and_posterior_of_the_gyro_bias(uav):

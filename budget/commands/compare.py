@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 
 from budget.parallel import ordered_map, workers
@@ -20,18 +21,22 @@ from budget.spec.types import Imu, Spec
 
 def analyse_candidates(spec: Spec, imus: Sequence[str], advance=None) -> list[Candidate]:
     """The baseline and each named IMU (preset or file) on the spec's mission, analysed on
-    every core (``budget.parallel``), in that order."""
+    every core (``budget.parallel``), in that order. A candidate is mounted as the spec's IMU
+    is (its mechanisation): a datasheet does not say how the vehicle carries the unit, and the
+    body-axis aids (odometer, NHC, lever arm) need the spec's strapdown mounting. What each aid
+    buys (``aid_value``) is left out: it re-runs every candidate once per aid, and the
+    comparison does not show it."""
     from budget.engine.analysis import analyse
     from budget.spec.loader import parse_imu_file
 
     chosen = [(f"{spec.imu.name} (spec)", "spec", spec.imu)]
     for name in imus:
-        imu = parse_imu_file(name)
+        imu = dataclasses.replace(parse_imu_file(name), mechanisation=spec.imu.mechanisation)
         origin = "preset" if imu.preset == name else Path(name).name
         chosen.append((imu.name, origin, imu))
     variants = [dataclasses.replace(spec, imu=imu) for _, _, imu in chosen]
     if workers(len(variants)) > 1:
-        analyses = ordered_map(analyse, variants)
+        analyses = ordered_map(partial(analyse, aid_values=False), variants)
         if advance:
             advance(1.0)
     else:
@@ -40,7 +45,7 @@ def analyse_candidates(spec: Spec, imus: Sequence[str], advance=None) -> list[Ca
             def step(fraction: float, index=index) -> None:
                 if advance:
                     advance((index + fraction) / len(chosen))
-            analyses.append(analyse(variant, step))
+            analyses.append(analyse(variant, step, aid_values=False))
     candidates = []
     for (label, origin, imu), analysis in zip(chosen, analyses):
         warning = calibrated_bias_warning(imu)

@@ -28,7 +28,7 @@ def summary(analysis: Analysis, top: int = 5) -> str:
                         [(s["name"], f"{100 * s['drms_share']:.1f} %",
                           f"{s['equivalent_sigma_m']:.4g} m") for s in ranked])
     if analysis.results.get("outages"):
-        lines += ["", "horizontal DRMS into each GNSS outage [m]"]
+        lines += ["", "horizontal DRMS into each outage [m]"]
         lines += _table(outage_rows(analysis.results))
     if analysis.results.get("aid_value"):
         lines += ["", "what each aid buys: the analysis again without it"]

@@ -10,6 +10,10 @@ summed as "others". One sentence then says:
   or, when no single term can, the common factor on the fewest largest terms that does;
 * passing: its margin and how far its largest term could grow before it fails.
 
+With two or more aids, one more sentence when the analysis run again without an aid
+(results.json "aid_value") turns the deciding requirement's verdict: "Without the odometer,
+DRMS at outage 1 end would be 3.40 m against 3 m: it would fail."
+
 All factors come from ``budget.engine.allowable`` (exact within the linear model).
 """
 
@@ -22,10 +26,11 @@ import numpy as np
 
 from budget.engine import allowable
 from budget.engine.budget import budget_at
-from budget.engine.verdict import Verdict
+from budget.engine.verdict import Verdict, evaluate
 from budget.gate import format as fmt
 from budget.ranking import ranked
 from budget.report import terms
+from budget.report.format import AID_NAMES
 from budget.spec.units import from_si
 
 BARS = 6
@@ -135,6 +140,25 @@ def _unsplit(verdict: Verdict) -> tuple[str, list[str], float]:
             f"position errors only, so no allowable value is computed for it.", [], math.nan)
 
 
+def aid_sentence(verdict: Verdict, index: int, aid_value: Sequence) -> str:
+    """The sentence on the aids whose removal turns the verdict of requirement ``index``
+    (``verdict``), from results.json's "aid_value" entries; "" when none does."""
+    turned = []
+    for entry in aid_value:
+        again = evaluate(verdict.requirement, entry["requirements"][index]["value"])
+        if again.passed != verdict.passed:
+            turned.append((AID_NAMES[entry["without"]], f"{again.value_shown} {again.unit}"))
+    if not turned:
+        return ""
+    row = fmt.verdict_row(verdict)
+    (first, value), others = turned[0], turned[1:]
+    rest = "".join(f", and without {name} {shown}" for name, shown in others)
+    outcome = "fail" if verdict.passed else "pass"
+    ending = f"it would {outcome}" if not others else f"without any one of them it would {outcome}"
+    return (f"Without {first}, {row['what']} at {row['at']} would be {value}{rest}"
+            f"{',' if others else ''} against {row['limit']}: {ending}.")
+
+
 def answer(analysis) -> dict:
     """The first page's deciding requirement, its budget by term and the sentence about it.
 
@@ -176,6 +200,7 @@ def answer(analysis) -> dict:
         "rows": [{"name": name, "share": fmt.percent(share)} for name, share in shares[:3]],
         "sentence": sentence,
         "note": note,
+        "aids": aid_sentence(verdict, index, results.get("aid_value", ())),
         "terms": chosen,
         "factor": factor,
     }

@@ -18,20 +18,18 @@ from pathlib import Path
 import numpy as np
 
 from budget import __version__
-from budget.engine.budget import budget_at, same_time
+from budget.engine.budget import same_time
 from budget.engine.results import results_json_bytes
 from budget.engine.validation import validation_json_bytes
 from budget.gate import format as fmt
 from budget.ranking import ranked
 from budget.report import figures
+from budget.report.aiding import aiding_section
 from budget.report.answer import answer
 from budget.report.format import VERTICAL_MODES, imu_line, length, mission_line, source_label
 from budget.report.templates import Templates, assets
 from budget.report.validation import figure_jobs as validation_jobs
 from budget.report.validation import section as validation_section
-from budget.spec.units import DEG_PER_HOUR, STANDARD_GRAVITY
-
-TOP_CONTRIBUTORS = 3
 
 
 def generated_line(now: _dt.datetime | None = None) -> str:
@@ -142,80 +140,6 @@ def _source_rows(model) -> list[dict[str, str]]:
     return rows
 
 
-OUTAGE_KEYS = ("10", "30", "60", "120")
-"""Offsets [s] of the outage table's columns (results.json "outages" keys)."""
-
-
-def aiding_section(spec, results: Mapping) -> dict:
-    """The "Aided navigation and outages" section: outage table, top sources at each outage's
-    end, and what the filter had learnt of the sensor errors before the first outage."""
-    if "outages" not in results:
-        return {}
-    aiding = spec.aiding
-    rows = []
-    for number, outage in enumerate(results["outages"], start=1):
-        drms = outage["drms_m"]
-        budget = budget_at(results, outage["resume_s"])
-        top = sorted(budget["sources"], key=lambda s: s["rank"])[:TOP_CONTRIBUTORS] \
-            if budget else []
-        rows.append({
-            "number": str(number), "start": fmt.duration(outage["start_s"]),
-            "length": "to the end" if outage["rest"] else
-            fmt.duration(outage["end_s"] - outage["start_s"]),
-            "cells": [length(drms[k]) if k in drms else "–" for k in OUTAGE_KEYS],
-            "end": length(drms["end"]),
-            "top": [f"{s['name']} {fmt.percent(s['drms_share'])}" for s in top]})
-    axes = "" if len(set(aiding.position)) == 1 else " (east, north, up)"
-    fixes = (f"GNSS position fixes at {aiding.rate:g} Hz, "
-             f"{' / '.join(length(v) for v in sorted(set(aiding.position)))}{axes} 1σ")
-    if aiding.velocity is not None:
-        fixes += f", velocity {' / '.join(f'{v:.3g} m/s' for v in sorted(set(aiding.velocity)))}"
-    if aiding.position_markov is not None:
-        fixes += ", with a time-correlated (Gauss-Markov) position error"
-    return {"fixes": fixes, "outages": rows, "learnt": _learnt(results),
-            "count": results["aiding"]["fixes"]}
-
-
-_STATE_UNITS = {"gyro": (DEG_PER_HOUR, "deg/h"), "accel": (1e-3 * STANDARD_GRAVITY, "mg"),
-                "baro": (1.0, "m"), "gnss": (1.0, "m")}
-
-
-def _learnt(results: Mapping) -> dict:
-    """What the filter had estimated at the start of the first outage: each sensor state's
-    prior and posterior sigma, and a sentence on the turn-on biases."""
-    estimated = results["aiding"]["estimated"]
-    if not estimated:
-        return {}
-    first = estimated[0]
-    rows = []
-    for state in first["states"]:
-        scale, unit = _STATE_UNITS[state["name"].split(".")[0]]
-        prior, posterior = state["prior"], state["posterior"]
-        observed = 1.0 - posterior / prior if prior > 0 else None
-        rows.append({"name": state["name"],
-                     "prior": f"{fmt.significant(prior / scale)} {unit}" if prior else "0",
-                     "posterior": f"{fmt.significant(posterior / scale)} {unit}",
-                     "observed": fmt.percent(observed) if observed is not None else "–",
-                     "value": observed})
-    biases = [r for r in rows if ".bias." in r["name"] and r["value"] is not None]
-    gyro = [r for r in biases if r["name"].startswith("gyro")]
-    if gyro:
-        parts = ", ".join(f"{r['name'].split('.')[-1]} {r['prior']} → {r['posterior']}"
-                          for r in gyro)
-        sentence = (f"Before outage 1 (at {fmt.duration(first['at_s'])}) the filter had "
-                    f"estimated the gyro turn-on bias down from its prior, per axis (prior → "
-                    f"posterior 1σ): {parts}; what is left is what drifts in the outage.")
-    elif biases:
-        sentence = (f"Before outage 1 (at {fmt.duration(first['at_s'])}) the filter had "
-                    f"estimated the turn-on biases as listed below; the IMU has no gyro "
-                    "turn-on bias term.")
-    else:
-        sentence = (f"The IMU has no turn-on bias term: before outage 1 (at "
-                    f"{fmt.duration(first['at_s'])}) the filter could only estimate the "
-                    "in-run terms listed below.")
-    return {"sentence": sentence, "rows": rows}
-
-
 def context(analysis, generated: str, validation: Mapping | None = None) -> dict:
     """Everything the report template shows, as formatted strings and lists of them."""
     spec, results, verdicts = analysis.spec, analysis.results, analysis.verdicts
@@ -256,7 +180,7 @@ def context(analysis, generated: str, validation: Mapping | None = None) -> dict
         "step": fmt.duration(spec.mission.output_step),
         "allan": allan_sections(spec),
         "validation": None if validation is None else validation_section(validation),
-        "aiding": aiding_section(spec, results),
+        "aiding": aiding_section(spec, results, verdicts),
     }
 
 

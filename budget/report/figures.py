@@ -267,7 +267,7 @@ OUTAGE_COLOUR = "#e9a23b"
 
 
 def outages(results: Mapping) -> bytes:
-    """Aided errors over time with the GNSS outages shaded: horizontal DRMS and up 1 sigma
+    """Aided errors over time with the outages shaded: horizontal DRMS and up 1 sigma
     (log scale: fixes hold metres, outages grow to kilometres)."""
 
     def draw(figure: Figure) -> None:
@@ -282,7 +282,7 @@ def outages(results: Mapping) -> bytes:
         for number, outage in enumerate(results.get("outages", ()), start=1):
             axes.axvspan(outage["start_s"] / divisor_t, outage["end_s"] / divisor_t,
                          color=OUTAGE_COLOUR, alpha=0.22, linewidth=0,
-                         label="GNSS outage" if number == 1 else None)
+                         label="outage" if number == 1 else None)
         for colour, (key, label) in zip(COLOURS, series):
             axes.plot(times, [v / divisor for v in sigma[key]], color=colour, label=label,
                       linewidth=1.2)

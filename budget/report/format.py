@@ -38,6 +38,16 @@ def mission_line(spec: Spec) -> str:
     return f"{duration(mission.duration)}, {legs}, from {where}; vertical channel: {vertical}"
 
 
+AID_NAMES = {"gnss": "GNSS", "odometer": "the odometer", "nhc": "the non-holonomic constraint",
+             "zupt": "the zero-velocity updates", "heading": "the magnetometer"}
+"""An aid kind (``budget.spec.types.AID_KINDS``) in a sentence: "without the odometer". The
+"heading" kind is the heading fixes that are not GNSS's own, a magnetometer's."""
+
+AID_SHORT = {"gnss": "GNSS", "odometer": "odometer", "nhc": "NHC", "zupt": "ZUPT",
+             "heading": "magnetometer"}
+"""An aid kind in a table cell."""
+
+
 BODY_AXES = {"x": "forward", "y": "right", "z": "down"}
 """Where a strapdown IMU's axes point on the route (the IMU aligned with the vehicle)."""
 

@@ -25,10 +25,21 @@ TERM_KEYS = {
     "gyro.arw": "imu.gyro.arw", "gyro.rate_random_walk": "imu.gyro.rate_random_walk",
     "accel.bias": "imu.accel.bias", "accel.markov": "imu.accel.markov.sigma",
     "accel.vrw": "imu.accel.vrw", "accel.random_walk": "imu.accel.random_walk",
+    "gyro.scale_factor": "imu.gyro.scale_factor", "gyro.misalignment": "imu.gyro.misalignment",
+    "accel.scale_factor": "imu.accel.scale_factor",
+    "accel.misalignment": "imu.accel.misalignment",
     "baro.bias": "vertical.baro.bias",
     "baro.markov": "vertical.baro.markov.sigma",
+    "gnss.position": "aiding.position", "gnss.velocity": "aiding.velocity",
+    "gnss.position_markov": "aiding.position_markov.sigma",
+    "gnss.lever_arm": "aiding.lever_arm_uncertainty",
+    "odometer.noise": "aiding.odometer.sigma", "odometer.scale_factor": "aiding.odometer.scale_factor",
+    "nhc.noise": "aiding.nhc.sigma", "zupt.noise": "aiding.zupt.sigma",
+    "heading.noise": "aiding.heading.sigma", "heading.markov": "aiding.heading.markov.sigma",
 }
-"""Source term -> spec key of the value it scales (alignment terms are their own key)."""
+"""Source term -> spec key of the value it scales (alignment terms are their own key). With
+aiding, the gains stay those of the spec's filter: a scaled term is a sensor worse (or
+better) than the filter was tuned for (docs/aiding.md)."""
 
 BASIS = {"north": "north variance", "east": "east variance", "up": "vertical variance"}
 """The variance a requirement's metric is split by; DRMS² for every other position metric."""
