@@ -7,7 +7,9 @@ loaded when each is first imported, so the limit is set where both read it: in t
 before either loads. Importing ``budget`` does that (its workers inherit the environment);
 :func:`hold_loaded` then also reaches the libraries a host program had loaded before it.
 
-``BUDGET_BLAS_THREADS=N`` chooses N threads instead (large problems on an idle machine).
+The variables are written whatever they held: a program that imports ``budget`` runs its own
+later BLAS and OpenMP libraries on that count too. ``BUDGET_BLAS_THREADS=N`` chooses N threads
+instead (large problems on an idle machine).
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ def threads() -> int:
     text = os.environ.get(VARIABLE, "").strip()
     if not text:
         return 1
-    if not text.isdigit() or int(text) < 1:
+    if not text.isdecimal() or not text.isascii() or int(text) < 1:
         raise ValueError(f'{VARIABLE}: "{text}" is not a number of threads; expected a positive '
                          "integer such as 1")
     return int(text)

@@ -3,11 +3,13 @@
 Two error sources of one size (the x and y accelerometer biases of a level vehicle at rest) get
 shares that differ only by rounding, and rounding differs between CPUs and BLAS kernels; a plain
 sort would then rank them one way on one machine and the other way on the next. Here sizes
-within :data:`RANK_TIE` of each other rank as equal and keep the order the caller gives.
+within :data:`RANK_TIE` of each other rank as equal and are ordered by a key the caller gives
+(the spec's order of the sources, where there is one).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 RANK_TIE = 1e-9
@@ -16,16 +18,19 @@ equal: sources of equal size (the x and y accelerometer biases of a level vehicl
 keep a fixed order instead of one decided by rounding, which differs between CPUs."""
 
 
-def ranked(values: Sequence[float], order: Sequence) -> list[int]:
+def ranked(values: Sequence[float], tiebreak: Sequence) -> list[int]:
     """Indices of ``values`` from the largest to the smallest; values within :data:`RANK_TIE` of
-    the next larger one rank as equal among themselves and follow ``order`` (names, say)."""
+    the next larger one rank as equal and are sorted among themselves by ``tiebreak`` (a key per
+    value: its position in the spec, say). An infinite value ranks first and sets no scale."""
     values = [float(v) for v in values]
-    floor = RANK_TIE * max((abs(v) for v in values), default=0.0)
+    floor = RANK_TIE * max((abs(v) for v in values if math.isfinite(v)), default=0.0)
     descending = sorted(range(len(values)), key=lambda i: -values[i])
     ranks, level = {}, 0
     for before, index in zip([None, *descending], descending):
-        if before is not None and values[before] - values[index] > (
-                RANK_TIE * max(abs(values[before]), abs(values[index])) + floor):
+        if before is not None and not values[before] == values[index] and (
+                not math.isfinite(values[before] - values[index])
+                or values[before] - values[index]
+                > RANK_TIE * max(abs(values[before]), abs(values[index])) + floor):
             level += 1
         ranks[index] = level
-    return sorted(range(len(values)), key=lambda i: (ranks[i], order[i]))
+    return sorted(range(len(values)), key=lambda i: (ranks[i], tiebreak[i]))

@@ -304,7 +304,7 @@ def test_filter_references_leap_only_where_the_covariance_changes_slowly(monkeyp
     def run():
         updates.clear()
         references = module.filter_references(model.F_series, noise, model.P0, {}, fixes,
-                                              gnss.H_series, gnss.R)(bounds)
+                                              gnss.stretch_H, gnss.R)(bounds)
         return references, len(updates)
 
     skipped, few = run()

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from budget.cli import main
-from budget.engine.analysis import nominal_trajectory
-from budget.model.aiding import fix_times
+from budget.engine.analysis import build_model, nominal_trajectory
+from budget.model.aiding import measurements
 from budget.spec.loader import load_spec
 
 AIDED = """\
@@ -79,6 +79,11 @@ BROKEN = [
 ]
 
 
+def fix_times(spec):
+    """Every fix time of a spec's aids along its trajectory [s], as the filter takes them."""
+    return measurements(build_model(spec, nominal_trajectory(spec)), spec.aiding).fixes
+
+
 def test_an_aided_spec_reads_in_time_order(tmp_path):
     path = tmp_path / "aided.toml"
     path.write_text(AIDED, encoding="utf-8")
@@ -87,7 +92,7 @@ def test_an_aided_spec_reads_in_time_order(tmp_path):
     assert (first.start, first.end, first.resume) == (120.0, 180.5, 181.0)  # numbered in time
     assert (second.start, second.end, second.resume) == (300.0, 330.0, 330.0)
     assert spec.requirements[0].at == 140.0                     # outage 1 + 20 s
-    fixes = fix_times(spec.aiding, nominal_trajectory(spec))
+    fixes = fix_times(spec)
     expected = [t for t in range(600) if not (120 <= t < 180.5 or 300 <= t < 330)]
     np.testing.assert_array_equal(fixes, expected)               # the grid does not shift
 
@@ -109,7 +114,7 @@ def test_rest_outage_and_end_requirement(tmp_path):
     spec = load_spec(path)
     assert spec.aiding.outages[1].rest and spec.aiding.outages[1].end == 600.0
     assert spec.requirements[0].at == 600.0
-    assert fix_times(spec.aiding, nominal_trajectory(spec)).max() == 299.0   # none once the rest begins
+    assert fix_times(spec).max() == 299.0   # none once the rest begins
 
 
 @pytest.mark.parametrize("case, old, new, key, words", BROKEN, ids=[b[0] for b in BROKEN])

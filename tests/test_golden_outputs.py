@@ -128,13 +128,17 @@ def test_figures_hold_a_last_digit_flip_and_catch_a_real_change():
 
 
 def test_page_catches_a_changed_figure_in_a_table():
+    """A figure printed with decimals may move by one unit of its last digit (rounding on
+    another CPU), not by three; a printed integer (658 m, a count) may not move at all."""
     recorded = outputs.read_recording(SPECS["transport-nav-grade"])["index.html"]
-    value = re.search(r'<td class="num sigma">(\d+(?:\.\d+)?) ', recorded)
-    assert value, "the budget table prints an equivalent sigma"
-    printed = value.group(1)
-    step = outputs.last_digit(printed)
-    decimals = len(printed.partition(".")[2])
-    for change, holds in ((step, True), (3 * step, False)):
-        other = f"{float(printed) + change:.{decimals}f}"
-        changed = recorded.replace(value.group(0), value.group(0).replace(printed, other), 1)
-        assert (outputs.differences("index.html", recorded, changed) == []) is holds
+    for pattern, moves in ((r'<td class="num sigma">(\d+\.\d+) ', ((1, True), (3, False))),
+                           (r'<td class="num sigma">(\d+) ', ((1, False),))):
+        value = re.search(pattern, recorded)
+        assert value, f"the budget table prints an equivalent sigma like {pattern}"
+        printed = value.group(1)
+        step = outputs.last_digit(printed)
+        decimals = len(printed.partition(".")[2])
+        for units, holds in moves:
+            other = f"{float(printed) + units * step:.{decimals}f}"
+            changed = recorded.replace(value.group(0), value.group(0).replace(printed, other), 1)
+            assert (outputs.differences("index.html", recorded, changed) == []) is holds, other

@@ -46,9 +46,9 @@ def check_spec(spec: Spec, baseline: tuple[str, dict] | None, tolerance: float,
     try:
         if show_progress:
             with progress_bar(spec.path) as advance:
-                analysis = analyse(spec, advance)
+                analysis = analyse(spec, advance, aid_values=False)
         else:
-            analysis = analyse(spec)
+            analysis = analyse(spec, aid_values=False)
     except BudgetError as error:
         return Outcome(path=spec.path, title=spec.title, sha256=spec.sha256, error=str(error))
     findings = () if baseline is None else compare(analysis.results, analysis.verdicts,

@@ -66,6 +66,10 @@ def aid_rows(analysis: Analysis) -> list[tuple[str, ...]]:
                                           [v.passed for v in verdicts],
                                           [o["drms_m"]["end"] for o in outages]))]
     for entry in analysis.results["aid_value"]:
+        if entry.get("error"):
+            rows.append((entry["without"], f"not analysed: {entry['error']}",
+                         *[""] * (len(header) - 2)))
+            continue
         rows.append((entry["without"], *cells([r["value"] for r in entry["requirements"]],
                                               [r["pass"] for r in entry["requirements"]],
                                               [o["drms_m"]["end"] for o in entry["outages"]])))

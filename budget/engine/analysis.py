@@ -19,7 +19,7 @@ from budget.engine.metrics import output_covariance, sigma_series
 from budget.engine.pieces import DEFAULT_TOLERANCE, MAX_STRETCH_TURN
 from budget.engine.results import results_dict
 from budget.engine.verdict import Verdict, evaluate
-from budget.errors import SpecError
+from budget.errors import BudgetError, SpecError
 from budget.model import platform, strapdown
 from budget.model.aiding import Measurements, measurements
 from budget.model.error_model import ErrorModel
@@ -120,15 +120,15 @@ def free_span(aided: Measurements) -> float:
     return float(np.max(np.diff(np.concatenate([[0.0], held, [duration]]))))
 
 
-def propagate_aided(gnss: Measurements, times: np.ndarray, source_times: np.ndarray,
+def propagate_aided(aided: Measurements, times: np.ndarray, source_times: np.ndarray,
                     **options) -> Propagation:
     """:func:`budget.engine.filter.aided_propagate` of the aided model along its trajectory,
     at its fix times, turns cut as in ``propagate_model``; options: tolerance, max_piece,
     advance, trace."""
-    model = gnss.model
+    model = aided.model
     jumps = tuple((t, J) for t, J in model.jumps if times[0] < t < times[-1])
     breakpoints = tuple(model.trajectory.breakpoints(MAX_STRETCH_TURN))
-    return aided_propagate(gnss, times, source_times, breakpoints=breakpoints,
+    return aided_propagate(aided, times, source_times, breakpoints=breakpoints,
                            jumps=jumps, **options)
 
 
@@ -236,23 +236,30 @@ def aid_value(spec: Spec, tolerance: float = DEFAULT_TOLERANCE) -> list[dict]:
 
 
 def _without(spec: Spec, kind: str, tolerance: float = DEFAULT_TOLERANCE) -> dict:
-    """One entry of ``aid_value``: the spec analysed without the aid ``kind``."""
-    reduced = analyse(replace(spec, aiding=spec.aiding.without(kind)), tolerance=tolerance,
-                      aid_values=False)
+    """One entry of ``aid_value``: the spec analysed without the aid ``kind``; where the spec
+    cannot be analysed without it (a free vertical channel no fix holds any more), the reason
+    in "error" and no values."""
+    try:
+        reduced = analyse(replace(spec, aiding=spec.aiding.without(kind)), tolerance=tolerance,
+                          aid_values=False)
+    except BudgetError as error:
+        return {"without": kind, "requirements": [], "outages": [], "error": str(error)}
     return {"without": kind,
             "requirements": [{"metric": v.requirement.metric, "at_s": v.requirement.at,
                               "value": v.value, "pass": v.passed} for v in reduced.verdicts],
             "outages": [{"start_s": o["start_s"], "end_s": o["end_s"],
                          "drms_m": {"end": o["drms_m"]["end"]}}
-                        for o in reduced.results["outages"]]}
+                        for o in reduced.results["outages"]],
+            "error": None}
 
 
 def aid_warnings(aided: Measurements) -> list[str]:
     """Sentences about aids that never act: a ZUPT in a mission without a standstill."""
     zupt = [k for k, row in enumerate(aided.rows) if row.kind == "zupt"]
     if zupt and not aided.taken[:, zupt].any():
-        return ["[aiding.zupt] takes no update: the mission has no segment in which the vehicle "
-                "stands still (speed, climb and acceleration zero)"]
+        return ["[aiding.zupt] takes no update: no ZUPT fix time falls strictly inside a segment "
+                "where the vehicle stands still (speed, climb and acceleration zero) outside the "
+                "outages that remove the ZUPT"]
     return []
 
 

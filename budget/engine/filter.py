@@ -1,10 +1,13 @@
-"""GNSS-aided covariance analysis: an error-state Kalman filter, covariance only.
+"""Aided covariance analysis: an error-state Kalman filter, covariance only.
 
 Between fixes the covariance of the spec's own error model is propagated exactly over steps of
 constant coefficients (the pieces of ``budget.engine.pieces``, the steps of
-``budget.engine.steps``): P <- Phi P Phi' + Qd. At each fix (t = k / rate outside the outages)
-the gain K = P H' (H P H' + R)^-1 updates it in Joseph form, P <- (I - K H) P (I - K H)' +
-K R K', valid for any gain and so kept symmetric and positive.
+``budget.engine.steps``): P <- Phi P Phi' + Qd. At each fix instant (the schedule of
+``budget.model.aiding``: every aid on its own grid k / rate, outside the outages that remove
+it) the rows of every aid that fixes then make one update: the gain K = P H' (H P H' + R)^-1,
+in Joseph form P <- (I - K H) P (I - K H)' + K R K', valid for any gain and so kept symmetric
+and positive. A row not taken at that instant is a zero row of H: its gain column is exactly
+zero, so it leaves P and every source's covariance as they are.
 
 The budget stays additive: the gains are those of the total, and every source's covariance P_s
 goes through the same closed loop, P_s <- (I - K H) P_s (I - K H)' + K R_s K' at a fix and
@@ -295,7 +298,7 @@ class _SourceBlocks:
         return self.stack
 
 
-def aided_propagate(gnss: Measurements, times: np.ndarray,
+def aided_propagate(aided: Measurements, times: np.ndarray,
                     source_times: np.ndarray, breakpoints: Sequence[float] = (),
                     jumps: Sequence[tuple[float, np.ndarray]] = (),
                     tolerance: float = DEFAULT_TOLERANCE, max_piece: float = MAX_PIECE,
@@ -305,8 +308,9 @@ def aided_propagate(gnss: Measurements, times: np.ndarray,
 
     Parameters
     ----------
-    gnss : the aided model, its fix rows and their schedule (``gnss.fixes``: the fix times
-        [s], increasing; ``gnss.fix_H()``: the rows taken at each, zero where one is not).
+    aided : the aided model, its fix rows and their schedule (``aided.fixes``: the fix times
+        [s], increasing; ``aided.fix_H(chosen)``: the rows taken at each, zero where one is
+        not).
     times, source_times : output times [s], both from the same start to the same end.
     breakpoints : times where F may jump [s]; jumps : (t [s], J) with P <- J P J' at t, before
         the output at t. tolerance, max_piece : see ``constant_pieces``.
@@ -316,18 +320,18 @@ def aided_propagate(gnss: Measurements, times: np.ndarray,
     -------
     Propagation (the outputs just before the fixes at their times).
     """
-    model = gnss.model
+    model = aided.model
     advance = advance or (lambda fraction: None)
     times = np.asarray(times, dtype=float)
     source_times = np.asarray(source_times, dtype=float)
     start, end = float(times[0]), float(times[-1])
-    inside = (gnss.fixes >= start) & (gnss.fixes < end)
-    fixes = gnss.fixes[inside]
+    inside = (aided.fixes >= start) & (aided.fixes < end)
+    fixes = aided.fixes[inside]
     jump_map = {float(t): np.asarray(J, dtype=float) for t, J in jumps if start < t < end}
     G_series = model.G_series if model.varies_G else None
     start_G = model.G if G_series is None else G_series(times[:1])[0]
     references = filter_references(model.F_series, start_G @ model.Qc @ start_G.T, model.P0,
-                                   jump_map, fixes, gnss.available_H, gnss.R)
+                                   jump_map, fixes, aided.stretch_H, aided.R)
     pieces = mission_pieces(model.F_series, model.G, model.Qc, model.P0, times, source_times,
                             breakpoints, tuple(jump_map.items()), tolerance, max_piece,
                             G_series, references=references, restarts=fixes)
@@ -338,17 +342,17 @@ def aided_propagate(gnss: Measurements, times: np.ndarray,
     out_index = _index_of(events, times).tolist()
     share_index = _index_of(events, source_times).tolist()
     is_fix = np.isin(events, fixes)
-    H_all = gnss.fix_H()[inside] if is_fix.any() else None
+    H_all = _FixRows(aided, np.flatnonzero(inside))
     fix_number = (np.cumsum(is_fix) - 1).tolist()
     is_fix = is_fix.tolist()
-    R, r_diagonal = np.diag(gnss.R), gnss.R
+    R, r_diagonal = np.diag(aided.R), aided.R
     ends = np.array([p.end for p in pieces])
 
     routes = _timed(_routes(pieces, ends, events), events)
     cache.prepare([step for route in routes for step in route])
     P = np.array(model.P0, dtype=float)
     stack = np.array([s.P0 for s in model.sources]).reshape(len(model.sources), *P.shape)
-    sources = _SourceBlocks(stack, source_qc[:, cache.inputs], gnss.source_r)
+    sources = _SourceBlocks(stack, source_qc[:, cache.inputs], aided.source_r)
     add = sources.steps.append
     P_out = np.empty((len(times), *P.shape))
     source_out = np.empty((len(source_times), *stack.shape))
@@ -397,6 +401,26 @@ def aided_propagate(gnss: Measurements, times: np.ndarray,
     sample = source_out[:: max(1, len(source_times) // 32)]
     check_covariance(sample, scale=sample.sum(axis=1)[:, None])
     return Propagation(times, P_out, source_times, source_out, pieces)
+
+
+FIX_CHUNK = 4096
+"""Fixes whose rows are computed together, as the loop reaches them: the memory of the rows
+is bounded by the chunk, not by the mission's number of fixes."""
+
+
+class _FixRows:
+    """The rows taken at each fix (``Measurements.fix_H``) by fix number, FIX_CHUNK at a time."""
+
+    def __init__(self, aided: Measurements, chosen: np.ndarray):
+        self.aided, self.chosen = aided, chosen
+        self.start, self.rows = -1, None
+
+    def __getitem__(self, number: int) -> np.ndarray:
+        start = number - number % FIX_CHUNK
+        if start != self.start:
+            self.start = start
+            self.rows = self.aided.fix_H(self.chosen[start:start + FIX_CHUNK])
+        return self.rows[number - start]
 
 
 def _routes(pieces, ends: np.ndarray, events: np.ndarray) -> list[list[tuple[int, float]]]:

@@ -28,10 +28,11 @@ a filter near its steady state changes by far less)."""
 
 
 def filter_references(F_series: FSeries, noise: np.ndarray, P0: np.ndarray, jumps: dict,
-                      fixes: np.ndarray, H_series, R: np.ndarray) -> References:
+                      fixes: np.ndarray, stretch_rows, R: np.ndarray) -> References:
     """``References`` of the aided filter: per stretch (a, b) [s], F and the fix rows H at its
     middle and the noise ``noise`` (n, n) [state²/s] fixed, the covariance stepped exactly
-    from fix to fix and updated at the ``fixes`` [s] (rows from ``H_series``, variances R
+    from fix to fix and updated at the ``fixes`` [s] (rows from ``stretch_rows``: stretches
+    (K, 2) [s] -> (K, k, n) the rows at each middle, of the aids with a fix in it; variances R
     (k,)); ``jumps`` maps t [s] -> J. Per stretch: the covariance at a and at b, and just
     before and just after the fix nearest its middle (at a again where it has none)."""
     def references(bounds: np.ndarray) -> np.ndarray:
@@ -39,7 +40,7 @@ def filter_references(F_series: FSeries, noise: np.ndarray, P0: np.ndarray, jump
         out = np.empty((len(bounds), 4, *P.shape))
         cache: dict = {}
         middles = bounds.mean(axis=1)
-        rows = H_series(middles)
+        rows = stretch_rows(bounds)
         for k, ((a, b), F) in enumerate(zip(bounds.tolist(), F_series(middles))):
             if a in jumps:
                 P = jumps[a] @ P @ jumps[a].T

@@ -98,7 +98,7 @@ def top_contributors(results: dict, requirement: Requirement, count: int = CONTR
         return ()
     shares = [fmt.source_share(s, requirement.metric, entry.get("total", {})) for s in entry["sources"]]
     names = [s["name"] for s in entry["sources"]]
-    return tuple((names[i], shares[i]) for i in ranked(shares, names)[:count])
+    return tuple((names[i], shares[i]) for i in ranked(shares, range(len(names)))[:count])
 
 
 def contributors_text(contributors: Sequence[tuple[str, float]]) -> str:

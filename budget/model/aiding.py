@@ -23,15 +23,14 @@ import numpy as np
 
 from budget.model import aid_rows
 from budget.model.error_model import ErrorModel, Source
+from budget.spec.aiding import EDGE
+from budget.spec.aiding import removes as removes_aid
 from budget.spec.types import Aiding, Outage
 
 ENU = ("east", "north", "up")
 BODY = ("x", "y", "z")
 _POSITION_OUTPUT = {"east": "east", "north": "north", "up": "up"}
 _VELOCITY_OUTPUT = {"east": "velocity_east", "north": "velocity_north", "up": "velocity_up"}
-
-EDGE = 1e-12
-"""Relative slack of fix-grid and outage comparisons [-]."""
 
 
 @dataclass(frozen=True)
@@ -116,19 +115,26 @@ class Measurements:
                 H[:, index, model.states.index(markov)] = 1.0
         return H
 
-    def fix_H(self) -> np.ndarray:
-        """(F, k, n) the rows at the fix times, zero where a row is not taken then (a zero
-        row with its own noise leaves P as it is, exactly: its gain column is zero)."""
-        if not len(self.fixes):
+    def fix_H(self, chosen: slice | np.ndarray = slice(None)) -> np.ndarray:
+        """(F', k, n) the rows at the ``chosen`` fix times (all by default), zero where a row is
+        not taken then (a zero row with its own noise leaves P as it is, exactly: its gain
+        column is zero)."""
+        times, taken = self.fixes[chosen], self.taken[chosen]
+        if not len(times):
             return np.zeros((0, len(self.rows), len(self.model.states)))
-        return self.H_series(self.fixes) * self.taken[:, :, None]
+        return self.H_series(times) * taken[:, :, None]
 
-    def available_H(self, times: np.ndarray) -> np.ndarray:
-        """(N, k, n) the rows of every aid that is not in an outage at ``times`` (ZUPT only
-        while standing), whatever their grids: the coarse filter that judges the pieces."""
-        times = np.asarray(times, dtype=float)
-        return self.H_series(times) * _available(self.rows, self.aiding.outages, times,
-                                                 self.model.trajectory)[:, :, None]
+    def stretch_H(self, bounds: np.ndarray) -> np.ndarray:
+        """(K, k, n) for stretches (K, 2) [s]: the rows at each stretch's middle, of the aids
+        that fix at least once inside it [start, end), zero for the others: what the coarse
+        filter that judges the pieces applies at every fix of the stretch."""
+        bounds = np.asarray(bounds, dtype=float)
+        counts = np.concatenate([np.zeros((1, len(self.rows)), dtype=int),
+                                 np.cumsum(self.taken, axis=0)])
+        first = np.searchsorted(self.fixes, bounds[:, 0], side="left")
+        last = np.searchsorted(self.fixes, bounds[:, 1], side="left")
+        fixing = counts[last] - counts[first] > 0
+        return self.H_series(bounds.mean(axis=1)) * fixing[:, :, None]
 
 
 def _markov_state(row: str) -> str:
@@ -229,10 +235,10 @@ def measurements(model: ErrorModel, aiding: Aiding) -> Measurements:
     own = list(aided.sources[:len(model.sources)])
     noise = [Source(row.source, np.zeros(len(aided.states)), np.zeros(len(aided.inputs)))
              for row in rows]
-    gnss_noise = [s for s, row in zip(noise, rows) if row.source.startswith("gnss.")]
+    gnss_noise = [s for s in noise if s.name.startswith("gnss.")]
     gnss_added = [s for s in added if s.name.startswith("gnss.")]
     others = [s for s in added if not s.name.startswith("gnss.")]
-    other_noise = [s for s in noise if s not in gnss_noise]
+    other_noise = [s for s in noise if not s.name.startswith("gnss.")]
     sources = own + gnss_noise + gnss_added + _interleaved(other_noise, others)
     names = [s.name for s in sources]
     source_r = np.zeros((len(sources), len(rows)))
@@ -255,9 +261,9 @@ def _interleaved(noise: list[Source], states: list[Source]) -> list[Source]:
 
 
 def removes(outage: Outage, row: Row) -> bool:
-    """Whether an outage removes a row: its aid kind is listed ("heading" removes heading
-    fixes of either source)."""
-    return row.kind in outage.aids or (row.name == "heading" and "heading" in outage.aids)
+    """Whether an outage removes a row (``budget.spec.aiding.removes`` of its aid)."""
+    return removes_aid(outage, "heading" if row.name == "heading" else row.kind,
+                       dual_antenna=row.kind == "gnss")
 
 
 def _available(rows, outages, times: np.ndarray, trajectory) -> np.ndarray:
@@ -307,7 +313,3 @@ def schedule(rows, outages, trajectory) -> tuple[np.ndarray, np.ndarray]:
     keep = taken.any(axis=1)
     return times[keep], taken[keep]
 
-
-def fix_times(aiding: Aiding, trajectory, vertical_mode: str = "free") -> np.ndarray:
-    """Every fix time of a spec's aids along its trajectory [s] (``schedule``'s first part)."""
-    return schedule(_rows(aiding, vertical_mode), aiding.outages, trajectory)[0]

@@ -23,7 +23,7 @@ TOP_CONTRIBUTORS = 3
 OUTAGE_KEYS = ("10", "30", "60", "120")
 """Offsets [s] of the outage table's columns (results.json "outages" keys)."""
 
-ENU = "east, north, up"
+ENU_TEXT = "east, north, up"
 
 
 def _number(value: float) -> str:
@@ -64,14 +64,14 @@ def _gnss(aiding: Aiding) -> list[str]:
     if not aiding.gnss:
         return []
     text = (f"GNSS position fixes at {_rate(aiding.rate)}, "
-            f"{_per_axis(aiding.position, _metres, ENU)} 1σ")
+            f"{_per_axis(aiding.position, _metres, ENU_TEXT)} 1σ")
     if aiding.velocity is not None:
-        text += f", velocity {_per_axis(aiding.velocity, _speed, ENU)} 1σ"
+        text += f", velocity {_per_axis(aiding.velocity, _speed, ENU_TEXT)} 1σ"
     markov = aiding.position_markov
     if markov is not None:
         text += (f", with a time-correlated (Gauss-Markov) position error of "
-                 f"{_per_axis(markov.sigma, _metres, ENU)} 1σ, τ = "
-                 f"{_per_axis(markov.tau, fmt.duration, ENU)}")
+                 f"{_per_axis(markov.sigma, _metres, ENU_TEXT)} 1σ, τ = "
+                 f"{_per_axis(markov.tau, fmt.duration, ENU_TEXT)}")
     parts = [text]
     if aiding.lever_arm is not None:
         arm = (f"the antenna {' / '.join(_metres(v) for v in aiding.lever_arm)} (body x, y, z) "
@@ -111,7 +111,7 @@ def _nhc(aiding: Aiding) -> list[str]:
 def _zupt(aiding: Aiding) -> list[str]:
     """The zero-velocity updates, in words."""
     return _zero_velocity(aiding.zupt, "zero-velocity updates (while the vehicle stands still)",
-                          ENU)
+                          ENU_TEXT)
 
 
 def _heading(aiding: Aiding) -> list[str]:
@@ -159,7 +159,7 @@ def _value_row(label: str, verdicts: Sequence[Verdict], ends: Sequence[float]) -
     """One row of the aid-value table: each requirement's value with its verdict, and each
     outage's end DRMS [m]."""
     shown = [fmt.verdict_row(v) for v in verdicts]
-    return {"label": label,
+    return {"label": label, "error": "",
             "cells": [{"value": r["value"], "verdict": r["verdict"], "css": r["css"]}
                       for r in shown],
             "ends": [length(end) for end in ends]}
@@ -176,9 +176,12 @@ def aid_value_table(results: Mapping, verdicts: Sequence[Verdict]) -> dict:
     rows = [_value_row("with every aid", verdicts,
                        [o["drms_m"]["end"] for o in results["outages"]])]
     for entry in entries:
+        label = f"without {AID_NAMES[entry['without']]}"
+        if entry.get("error"):
+            rows.append({"label": label, "error": entry["error"], "cells": [], "ends": []})
+            continue
         again = [evaluate(r, item["value"]) for r, item in zip(requirements, entry["requirements"])]
-        rows.append(_value_row(f"without {AID_NAMES[entry['without']]}", again,
-                               [o["drms_m"]["end"] for o in entry["outages"]]))
+        rows.append(_value_row(label, again, [o["drms_m"]["end"] for o in entry["outages"]]))
     headers = [f"{r['what']} ≤ {r['limit']} at {r['at']}" for r in map(fmt.verdict_row, verdicts)]
     return {"requirements": headers,
             "outages": [f"outage {n} end" for n in range(1, len(results["outages"]) + 1)],

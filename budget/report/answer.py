@@ -144,7 +144,7 @@ def aid_sentence(verdict: Verdict, index: int, aid_value: Sequence) -> str:
     """The sentence on the aids whose removal turns the verdict of requirement ``index``
     (``verdict``), from results.json's "aid_value" entries; "" when none does."""
     turned = []
-    for entry in aid_value:
+    for entry in (e for e in aid_value if not e.get("error")):
         again = evaluate(verdict.requirement, entry["requirements"][index]["value"])
         if again.passed != verdict.passed:
             turned.append((AID_NAMES[entry["without"]], f"{again.value_shown} {again.unit}"))

@@ -57,7 +57,7 @@ def _budget_section(index: int, budget: Mapping, results: Mapping, verdicts: Seq
     } for s in sorted(budget["sources"], key=lambda s: (s["rank"], s["name"]))]
     groups = [{"name": g["name"], "share": fmt.percent(g["drms_share"])}
               for g in (budget["groups"][i] for i in ranked(
-                  [g["drms_share"] for g in budget["groups"]], [g["name"] for g in budget["groups"]]))]
+                  [g["drms_share"] for g in budget["groups"]], range(len(budget["groups"]))))]
     return {
         "id": f"budget-{index}",
         "title": title,

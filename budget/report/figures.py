@@ -300,8 +300,9 @@ def outages(results: Mapping) -> bytes:
 # --- budgets --------------------------------------------------------------------------------
 
 def top(items: Sequence[tuple[str, float]], count: int) -> list[tuple[str, float]]:
-    """The ``count - 1`` largest items and the rest lumped as "others (n)", largest first."""
-    largest = [items[i] for i in ranked([v for _, v in items], [n for n, _ in items])]
+    """The ``count - 1`` largest items and the rest lumped as "others (n)", largest first (equal
+    sizes in the items' order)."""
+    largest = [items[i] for i in ranked([v for _, v in items], range(len(items)))]
     if len(largest) <= count:
         return largest
     head, rest = largest[:count - 1], largest[count - 1:]

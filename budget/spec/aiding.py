@@ -28,6 +28,9 @@ from budget.spec.types import (
 )
 from budget.spec.units import Kind, quote
 
+EDGE = 1e-12
+"""Relative slack of fix-grid and outage-edge comparisons [-]: a fix at k / rate on an edge."""
+
 _ENU = ("east", "north", "up")
 _BODY = ("x", "y", "z")
 
@@ -289,12 +292,13 @@ def _resume(outage: Outage, outages: list[Outage], rates: dict[str, float], dura
     rates : fix rate [1/s] per aid kind; dual_antenna : whether the heading fixes come from
     the GNSS receiver (then a "gnss" outage hides them too).
     """
-    return min(_next_fix(outage.end, [o for o in outages if _removes(o, kind, dual_antenna)],
+    kinds = set(outage.aids) | ({"heading"} if dual_antenna and "gnss" in outage.aids else set())
+    return min(_next_fix(outage.end, [o for o in outages if removes(o, kind, dual_antenna)],
                          rates[kind], duration)
-               for kind in outage.aids)
+               for kind in kinds if kind in rates)
 
 
-def _removes(outage: Outage, kind: str, dual_antenna: bool) -> bool:
+def removes(outage: Outage, kind: str, dual_antenna: bool) -> bool:
     """Whether the outage removes the fixes of this aid kind; a dual-antenna heading's fixes
     are removed by a "heading" outage and by a "gnss" one."""
     return kind in outage.aids or (kind == "heading" and dual_antenna and "gnss" in outage.aids)
@@ -304,8 +308,8 @@ def _next_fix(t: float, outages: list[Outage], rate: float, duration: float) -> 
     """The first fix time k / rate at or after t [s] that none of ``outages`` hides, at most
     the mission's end [s]."""
     while t < duration:
-        t = math.ceil(t * rate * (1 - 1e-12)) / rate
-        hiding = [o for o in outages if o.start * (1 - 1e-12) <= t < o.end * (1 - 1e-12)]
+        t = math.ceil(t * rate * (1 - EDGE)) / rate
+        hiding = [o for o in outages if o.start * (1 - EDGE) <= t < o.end * (1 - EDGE)]
         if not hiding:
             break
         t = hiding[0].end

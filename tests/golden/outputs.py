@@ -47,8 +47,9 @@ ABSOLUTE = 1e-12
 family (the same quantity at every time and for every source: a source's variance is summed
 with, and rounded against, the others')."""
 
-NUMBER = re.compile(r"(?<![\w.])-?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?(?![\w.])")
-"""A number printed in text: not a part of a name (``DejaVuSans-5b``, ``#1f77b4``, ``p3a9``)."""
+NUMBER = re.compile(r"(?<![\w.])-?(?:\d+\.\d+|\.\d+|\d+)(?:[eE][-+]?\d+)?(?!\w|\.\d)")
+"""A number printed in text: not a part of a name (``DejaVuSans-5b``, ``#1f77b4``, ``p3a9``); a
+full stop after it ends a sentence ("x1.23.")."""
 
 
 GENERATED_ID = re.compile(r"(?<![\w-])[pm][0-9a-f]{10}(?![\w-])")
@@ -74,8 +75,10 @@ def compared_files(folder: Path) -> list[Path]:
 def report_texts(spec: Path, scratch: Path) -> dict[str, str]:
     """Run `budget report SPEC --no-pdf` into ``scratch``; its compared files as text, by name."""
     folder = scratch / spec.stem
-    subprocess.run([sys.executable, "-m", "budget", "report", str(spec), "-o", str(folder), "--no-pdf"],
-                   cwd=ROOT, check=False, capture_output=True)
+    done = subprocess.run([sys.executable, "-m", "budget", "report", str(spec), "-o", str(folder),
+                           "--no-pdf"], cwd=ROOT, check=False, capture_output=True, text=True)
+    if done.returncode not in (0, 1):                 # 1: a requirement failed, as meant
+        raise RuntimeError(f"budget report {spec.name} exited {done.returncode}:\n{done.stderr}")
     return {str(path.relative_to(folder)): TIMESTAMP.sub("Generated <time>", path.read_text("utf-8"))
             for path in compared_files(folder) if path.exists()}
 
@@ -155,6 +158,12 @@ def json_differences(recorded, written, where: tuple = (), scales: dict | None =
     return [] if recorded == written else differ
 
 
+def _printed_float(text: str) -> bool:
+    """Whether a printed number is a rounded float (a decimal point or an exponent), whose last
+    digit may round either way, rather than a count or an integer, which must not move."""
+    return "." in text or "e" in text.lower()
+
+
 def last_digit(text: str) -> float:
     """One unit of a printed number's last digit: "3.25" -> 0.01, "1e-05" -> 1e-05, "198" -> 1."""
     mantissa, _, exponent = text.lower().lstrip("-").partition("e")
@@ -186,7 +195,7 @@ def text_differences(recorded: str, written: str, name: str) -> list[str]:
         offset += len(a)
         if index < len(a_numbers) and index < len(b_numbers):
             x, y = a_numbers[index], b_numbers[index]
-            step = max(last_digit(x), last_digit(y))
+            step = max(last_digit(x), last_digit(y)) if _printed_float(x) or _printed_float(y) else 0.0
             if x != y and not close(float(x), float(y)) and abs(float(x) - float(y)) > 1.000001 * step:
                 line = recorded.count("\n", 0, offset) + 1
                 found.append(f"{name}, line {line}: {x} recorded, {y} written")
