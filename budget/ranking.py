@@ -25,12 +25,11 @@ def ranked(values: Sequence[float], tiebreak: Sequence) -> list[int]:
     values = [float(v) for v in values]
     floor = RANK_TIE * max((abs(v) for v in values if math.isfinite(v)), default=0.0)
     descending = sorted(range(len(values)), key=lambda i: -values[i])
-    ranks, level = {}, 0
-    for before, index in zip([None, *descending], descending):
-        if before is not None and not values[before] == values[index] and (
-                not math.isfinite(values[before] - values[index])
-                or values[before] - values[index]
-                > RANK_TIE * max(abs(values[before]), abs(values[index])) + floor):
+    ranks, level = [0] * len(values), 0
+    for larger, smaller in zip(descending, descending[1:]):
+        scale = max((abs(values[k]) for k in (larger, smaller) if math.isfinite(values[k])),
+                    default=0.0)
+        if values[larger] - values[smaller] > RANK_TIE * scale + floor:   # inf - inf: a tie
             level += 1
-        ranks[index] = level
+        ranks[smaller] = level
     return sorted(range(len(values)), key=lambda i: (ranks[i], tiebreak[i]))

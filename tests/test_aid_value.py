@@ -7,14 +7,17 @@ refuses is reported in its row instead of failing the spec.
 
 from __future__ import annotations
 
+import copy
+import tomllib
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
 from budget.commands.run import summary
 from budget.engine import analysis as engine
 from budget.errors import SpecError
-from budget.spec.loader import load_spec
+from budget.spec.loader import load_spec, parse_spec
 
 CAR = "specs/car-urban-canyon.toml"
 
@@ -25,19 +28,31 @@ def car():
     return spec, engine.analyse(spec)
 
 
-def test_each_row_is_the_spec_analysed_without_that_aid(car):
+def test_each_row_is_the_spec_written_without_that_aid(car):
+    """The odometer and NHC rows against the spec file with that table taken out of the TOML
+    (not through ``Aiding.without``); the GNSS row, which no TOML can write while the outages
+    remove GNSS, against ``Aiding.without``, and it must cost the most."""
     spec, analysis = car
-    entries = analysis.results["aid_value"]
-    assert [e["without"] for e in entries] == list(spec.aiding.kinds) == ["gnss", "odometer", "nhc"]
-    for entry in entries:
-        alone = engine.analyse(replace(spec, aiding=spec.aiding.without(entry["without"])))
-        assert entry["error"] is None
-        assert [r["value"] for r in entry["requirements"]] == [v.value for v in alone.verdicts]
-        assert [r["pass"] for r in entry["requirements"]] == [v.passed for v in alone.verdicts]
-        assert [o["drms_m"]["end"] for o in entry["outages"]] == \
-            [o["drms_m"]["end"] for o in alone.results["outages"]]
-    gnss = entries[0]
-    assert all(r["value"] > v.value for r, v in zip(gnss["requirements"], analysis.verdicts))
+    entries = {e["without"]: e for e in analysis.results["aid_value"]}
+    assert list(entries) == list(spec.aiding.kinds) == ["gnss", "odometer", "nhc"]
+    document = tomllib.loads(Path(CAR).read_text(encoding="utf-8"))
+    for kind in ("odometer", "nhc"):
+        written = copy.deepcopy(document)
+        del written["aiding"][kind]
+        alone = engine.analyse(parse_spec(written, CAR), aid_values=False)
+        _assert_row(entries[kind], alone)
+    alone = engine.analyse(replace(spec, aiding=spec.aiding.without("gnss")), aid_values=False)
+    _assert_row(entries["gnss"], alone)
+    assert all(r["value"] > v.value for r, v in zip(entries["gnss"]["requirements"], analysis.verdicts))
+
+
+def _assert_row(entry: dict, alone) -> None:
+    """An aid_value entry holds the requirement values, verdicts and outage ends of ``alone``."""
+    assert entry["error"] is None
+    assert [r["value"] for r in entry["requirements"]] == [v.value for v in alone.verdicts]
+    assert [r["pass"] for r in entry["requirements"]] == [v.passed for v in alone.verdicts]
+    assert [o["drms_m"]["end"] for o in entry["outages"]] == \
+        [o["drms_m"]["end"] for o in alone.results["outages"]]
 
 
 def test_a_removal_the_tool_refuses_is_said_in_its_row(monkeypatch):

@@ -23,7 +23,7 @@ def test_a_real_difference_is_not_a_tie():
 
 
 def test_an_infinite_size_ranks_first_and_the_rest_keep_their_scale():
-    assert ranked([0.1, float("inf"), 0.1 * (1 + 1e-13), 0.5], [0, 1, 2, 3]) == [1, 3, 0, 2]
+    assert ranked([0.1, 0.5, 0.1 * (1 + 1e-13), float("inf")], [0, 1, 2, 3]) == [3, 1, 0, 2]
 
 
 def test_rounding_residues_near_zero_tie_with_zero():

@@ -82,8 +82,11 @@ class Measurements:
         C = model.C_series(times)
         H = np.zeros((len(times), len(self.rows), n))
         names = [row.name for row in self.rows]
-        frame = model.coupling.frame(times) if model.mechanisation == "strapdown" else None
-        velocity = model.trajectory.sample(times).velocity
+        positions = [i for i, name in enumerate(names) if name.startswith("position.")]
+        body = [(i, BODY.index(name.split(".")[1]) if "." in name else 0)
+                for i, name in enumerate(names) if name == "odometer" or name.startswith("nhc.")]
+        arm = self.aiding.lever_arm is not None and positions
+        frame = model.coupling.frame(times) if arm or body else None   # C_b^n: body-axis rows
         for index, name in enumerate(names):
             kind, _, axis = name.partition(".")
             if kind in ("position", "velocity", "zupt"):
@@ -92,17 +95,15 @@ class Measurements:
             elif kind == "heading":
                 output = "heading" if "heading" in model.outputs else "azimuth"
                 H[:, index] = C[:, model.outputs.index(output)]
-        positions = [i for i, name in enumerate(names) if name.startswith("position.")]
-        if self.aiding.lever_arm is not None and positions:
-            arm = aid_rows.antenna_rows(frame.rotation, np.asarray(self.aiding.lever_arm), n)
+        if arm:
             axes = [ENU.index(names[i].split(".")[1]) for i in positions]
-            H[:, positions] += arm[:, axes]
+            H[:, positions] += aid_rows.antenna_rows(frame.rotation,
+                                                     np.asarray(self.aiding.lever_arm), n)[:, axes]
             if self.aiding.lever_arm_uncertainty is not None:
                 first = model.states.index("gnss.lever_arm.x")
                 H[:, positions, first:first + 3] += frame.rotation[:, axes]
-        body = [(i, BODY.index(name.split(".")[1]) if "." in name else 0)
-                for i, name in enumerate(names) if name == "odometer" or name.startswith("nhc.")]
         if body:
+            velocity = model.trajectory.sample(times).velocity
             indices, axes = zip(*body)
             H[:, list(indices)] = aid_rows.body_velocity_rows(frame.rotation, velocity,
                                                               list(axes), n)
